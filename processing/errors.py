@@ -1,0 +1,17 @@
+"""Named errors of the processing package. The CLI turns them into one line and exit 2."""
+
+
+class ProcessingError(Exception):
+    """Base of every error the processing stages raise on bad input."""
+
+
+class CloudFormatError(ProcessingError):
+    """A point-cloud file that cannot be read: missing, empty, truncated, garbage."""
+
+
+class LocateError(ProcessingError):
+    """The cloud holds no usable field (too few points, no rows, bad options)."""
+
+
+class EvaluationError(ProcessingError):
+    """Plant or truth tables that cannot be compared."""

@@ -1,0 +1,118 @@
+"""The soil: a RANSAC ground plane (orientation, any units) and a local soil surface.
+
+Pure functions over numpy arrays; no files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+
+@dataclass(frozen=True)
+class Plane:
+    """n . p = d with n the unit up normal (cloud frame); threshold in cloud units."""
+
+    normal: np.ndarray
+    d: float
+    threshold: float
+    inlier_fraction: float
+
+    def heights(self, xyz: np.ndarray) -> np.ndarray:
+        return xyz @ self.normal - self.d
+
+
+def fit_ground_plane(sample: np.ndarray, iterations: int, rng: np.random.Generator) -> Plane:
+    """RANSAC for the dominant plane, refined by least squares, oriented so plants are up.
+
+    The inlier threshold is scale-free: a fraction of the plot's size, since the
+    cloud may be dimensionless.
+    """
+    centre = np.median(sample, axis=0)
+    q = sample - centre
+    evals, evecs = np.linalg.eigh(np.cov(q[:: max(1, len(q) // 50_000)].T))
+    n0 = evecs[:, 0]
+    size = np.sqrt(12 * evals[2])  # side of a square plot with this variance
+    thr = 0.004 * size
+    score_set = q[rng.choice(len(q), min(len(q), 20_000), replace=False)]
+    idx = rng.integers(0, len(q), (iterations, 3))
+    a, b, c = q[idx[:, 0]], q[idx[:, 1]], q[idx[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norm = np.linalg.norm(normals, axis=1)
+    ok = norm > 1e-12
+    normals[ok] /= norm[ok, None]
+    ok &= np.abs(normals @ n0) > np.cos(np.radians(50))  # the soil is not a wall
+    best_n, best_d, best = n0, 0.0, -1
+    for n, p in zip(normals[ok], a[ok]):
+        dist = np.abs(score_set @ n - p @ n)
+        count = int(np.count_nonzero(dist < thr))
+        if count > best:
+            best, best_n, best_d = count, n, float(p @ n)
+    n, d = best_n, best_d
+    for _ in range(3):  # least-squares refinement on the inliers
+        inl = q[np.abs(q @ n - d) < thr]
+        if len(inl) < 3:
+            break
+        m = inl.mean(axis=0)
+        n = np.linalg.svd(inl - m, full_matrices=False)[2][2]
+        d = float(m @ n)
+    h = q @ n - d
+    up = np.count_nonzero((h > 3 * thr) & (h < 0.5 * size))
+    down = np.count_nonzero((h < -3 * thr) & (h > -0.5 * size))
+    if down > up:
+        n, d = -n, -d
+    frac = float(np.mean(np.abs(q @ n - d) < thr))
+    return Plane(normal=n, d=d + float(centre @ n), threshold=thr, inlier_fraction=frac)
+
+
+@dataclass(frozen=True)
+class SoilSurface:
+    """Soil height on a grid in the aligned frame (metres): z = grid[iy, ix]."""
+
+    x0: float
+    y0: float
+    cell_m: float
+    grid: np.ndarray
+    sigma_m: float  # spread of soil points about the surface
+
+    def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        fx = (np.asarray(x) - self.x0) / self.cell_m
+        fy = (np.asarray(y) - self.y0) / self.cell_m
+        return ndimage.map_coordinates(self.grid, [fy, fx], order=1, mode="nearest")
+
+
+def fit_soil_surface(xyz: np.ndarray, cell_m: float, smooth_cells: float = 1.0) -> SoilSurface:
+    """A robust soil surface from soil points: trimmed cell means, gaps filled smoothly."""
+    x0, y0 = xyz[:, 0].min(), xyz[:, 1].min()
+    ix = ((xyz[:, 0] - x0) / cell_m).astype(np.int64)
+    iy = ((xyz[:, 1] - y0) / cell_m).astype(np.int64)
+    nx, ny = int(ix.max()) + 1, int(iy.max()) + 1
+    flat = iy * nx + ix
+    z = xyz[:, 2]
+    keep = np.ones(len(z), dtype=bool)
+    for _ in range(3):  # trimmed mean: drop points far from their cell's mean
+        cnt = np.bincount(flat[keep], minlength=nx * ny)
+        s1 = np.bincount(flat[keep], z[keep], minlength=nx * ny)
+        s2 = np.bincount(flat[keep], z[keep] ** 2, minlength=nx * ny)
+        mean = s1 / np.maximum(cnt, 1)
+        sd = np.sqrt(np.maximum(s2 / np.maximum(cnt, 1) - mean**2, 0))
+        glob = np.median(sd[cnt > 3]) if np.any(cnt > 3) else 0.01
+        keep = np.abs(z - mean[flat]) <= 2.5 * np.maximum(sd[flat], glob) + 1e-9
+    cnt = cnt.reshape(ny, nx).astype(float)
+    s1 = s1.reshape(ny, nx)
+    # normalized convolution fills cells without soil (under plants, holes)
+    grid = s1 / np.maximum(cnt, 1e-9)
+    filled = cnt > 0
+    for sigma in (smooth_cells, 3.0, 8.0, 20.0):
+        w = ndimage.gaussian_filter(filled.astype(float), sigma)
+        v = ndimage.gaussian_filter(np.where(filled, grid, 0.0), sigma)
+        est = v / np.maximum(w, 1e-12)
+        if sigma == smooth_cells:
+            smooth = np.where(w > 0.05, est, np.nan)
+        else:
+            smooth = np.where(np.isnan(smooth) & (w > 1e-3), est, smooth)
+    smooth = np.where(np.isnan(smooth), np.nanmedian(smooth), smooth)
+    sigma_m = float(1.4826 * np.median(np.abs(z[keep] - smooth[iy[keep], ix[keep]])))
+    return SoilSurface(float(x0), float(y0), cell_m, smooth, max(sigma_m, 1e-4))

@@ -1,0 +1,132 @@
+"""Rows: a Hough transform for evenly spaced parallel lines over (angle, spacing, offset).
+
+Works in the ground plane's own 2-D coordinates and in the cloud's units, so it finds
+the spacing before the scale is known; the scale then follows from the known row
+spacing (the paper's Step 3). Pure functions over numpy arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+N_BINS = 4096
+
+
+@dataclass(frozen=True)
+class RowSet:
+    """Rows as lines  u cos(angle) + v sin(angle) = offsets[k]  in plane coordinates.
+
+    offsets are sorted; spacing is their common step (cloud units);
+    angle_rad is the direction of the rows' normal; hough_contrast is the peak's
+    power relative to the crop's total (1 = perfect comb).
+    """
+
+    angle_rad: float
+    spacing: float
+    offsets: np.ndarray
+    hough_contrast: float
+    row_weights: np.ndarray  # crop density of each row, relative to the strongest
+
+
+def _histogram(r: np.ndarray, lo: float, width: float) -> np.ndarray:
+    idx = ((r - lo) / width).astype(np.int64)
+    idx = idx[(idx >= 0) & (idx < N_BINS)]
+    return np.bincount(idx, minlength=N_BINS).astype(float)
+
+
+def _envelope_weight(freqs: np.ndarray, f_lo: float) -> np.ndarray:
+    """Power weight that removes the plot's envelope: the transfer function of
+    subtracting a Gaussian smoothing wider than the longest row spacing."""
+    sigma = 0.5 / f_lo
+    return (1 - np.exp(-2 * (np.pi * sigma * freqs) ** 2)) ** 2
+
+
+def _band_power(uv: np.ndarray, angles: np.ndarray, f_lo: float, f_hi: float, span: float):
+    """Per angle: the strongest periodicity (power, frequency) in the allowed band."""
+    width = span / N_BINS
+    pad = 4 * N_BINS
+    freqs = np.fft.rfftfreq(pad, d=width)
+    band = (freqs >= f_lo) & (freqs <= f_hi)
+    env = _envelope_weight(freqs, f_lo)
+    out = []
+    for a in angles:
+        r = uv[:, 0] * np.cos(a) + uv[:, 1] * np.sin(a)
+        h = _histogram(r, -span / 2, width)
+        p = np.abs(np.fft.rfft(h - h.mean(), n=pad)) ** 2 / max(h.sum(), 1) ** 2 * env
+        k = int(np.argmax(np.where(band, p, -1)))
+        out.append((p[k], freqs[k]))
+    return np.array(out)
+
+
+def _dft_power(centres: np.ndarray, hist: np.ndarray, total: float, freqs: np.ndarray):
+    """|sum_r h(r) exp(-2 pi i f r)|^2 / n^2 per frequency: the comb's Hough vote,
+    its phase giving the rows' offset."""
+    z = np.exp(-2j * np.pi * np.outer(freqs, centres)) @ hist
+    return np.abs(z) ** 2 / total**2, z
+
+
+def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | None:
+    """Find evenly spaced parallel rows in crop points ``uv`` (plane coordinates).
+
+    spacing_range bounds the row spacing in cloud units. Returns None when the points
+    show no row structure.
+    """
+    centre = np.median(uv, axis=0)
+    uv = uv - centre
+    span = 2.2 * np.percentile(np.linalg.norm(uv, axis=1), 99.5)
+    s_lo, s_hi = spacing_range
+    f_lo, f_hi = 1.0 / s_hi, 1.0 / s_lo
+    coarse = np.radians(np.arange(0.0, 180.0, 1.0))
+    pw = _band_power(uv, coarse, f_lo, f_hi, span)
+    a0 = coarse[int(np.argmax(pw[:, 0]))]
+    fine = a0 + np.radians(np.arange(-1.5, 1.5001, 0.05))
+    pw_f = _band_power(uv, fine, f_lo, f_hi, span)
+    angle = float(fine[int(np.argmax(pw_f[:, 0]))])
+    r = uv[:, 0] * np.cos(angle) + uv[:, 1] * np.sin(angle)
+    width = span / N_BINS
+    hist = _histogram(r, -span / 2, width)
+    centres = -span / 2 + (np.arange(N_BINS) + 0.5) * width
+    hd = hist - hist.mean()
+    # pitch: the strongest peak may be a harmonic of the rows' frequency, never a
+    # sub-harmonic; take its lowest sub-multiple that is still strong
+    freqs = np.linspace(f_lo, f_hi, 1500)
+    p, _ = _dft_power(centres, hd, hist.sum(), freqs)
+    p *= _envelope_weight(freqs, f_lo)
+    f0 = freqs[int(np.argmax(p))]
+    for k in (4, 3, 2):
+        if f0 / k < f_lo:
+            continue
+        win = np.abs(freqs - f0 / k) <= 0.03 * f0 / k
+        if win.any() and p[win].max() >= 0.45 * p.max():
+            f0 = freqs[win][int(np.argmax(p[win]))]
+            break
+    local = np.linspace(f0 * 0.97, f0 * 1.03, 301)
+    pl, z = _dft_power(centres, hd, hist.sum(), local)
+    pl *= _envelope_weight(local, f_lo)
+    k = int(np.argmax(pl))
+    f0, contrast = float(local[k]), float(pl[k])
+    spacing = 1.0 / f0
+    phase = -np.angle(z[k]) / (2 * np.pi)  # rows at r = (phase + m) * spacing
+    m = np.arange(np.floor(r.min() / spacing) - 1, np.ceil(r.max() / spacing) + 2)
+    lines = (phase + m) * spacing
+    # keep lines with real crop along them; refine each one's offset
+    d = r[:, None] - lines[None, :]
+    near = np.abs(d) < spacing / 4
+    counts = near.sum(axis=0).astype(float)
+    if counts.max() <= 0:
+        return None
+    keep = counts >= 0.2 * np.median(np.sort(counts)[-max(2, int(np.sum(counts > 0.2 * counts.max()))):])
+    keep &= counts >= 0.1 * counts.max()
+    offsets, weights = [], []
+    for j in np.flatnonzero(keep):
+        dj = d[near[:, j], j]
+        offsets.append(lines[j] + float(np.median(dj)))
+        weights.append(counts[j] / counts.max())
+    offsets = np.array(offsets)
+    if len(offsets) >= 2:  # evenly spaced: the common step by least squares
+        k_idx = np.round((offsets - offsets[0]) / spacing)
+        spacing = float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
+    shift = centre[0] * np.cos(angle) + centre[1] * np.sin(angle)
+    return RowSet(angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights))

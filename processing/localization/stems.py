@@ -1,0 +1,96 @@
+"""Per-plant measurements: the stem base from the fitted stalk axis, and the height.
+
+Aligned metric frame (x along rows, y across, z over the local soil, metres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+MAX_LEAN = np.tan(np.radians(25.0))
+
+
+@dataclass(frozen=True)
+class Stem:
+    x_m: float
+    y_m: float
+    lean_xy: tuple[float, float]  # axis drift per metre of height
+    height_m: float
+    base_points: int  # points near the soil along the axis (stem evidence)
+    base_at_vote: int  # the same, on the voted location's vertical
+    axis_points: int
+
+
+class PlantPoints:
+    """Spatial index over the plant points for per-plant queries."""
+
+    def __init__(self, xyz: np.ndarray):
+        self.xyz = xyz
+        self.tree = cKDTree(xyz[:, :2], balanced_tree=False, compact_nodes=False)
+
+    def near(self, x: float, y: float, r: float) -> np.ndarray:
+        return self.xyz[self.tree.query_ball_point((x, y), r)]
+
+
+def _fit_axis(p: np.ndarray, x: float, y: float, z_cap: float, radii: tuple[float, ...]):
+    """Weighted line fit x(z), y(z) through the stalk points, shrinking the radius."""
+    ax, ay, bx, by = x, y, 0.0, 0.0
+    sel = p[:0]
+    for r in radii:
+        cx = ax + bx * p[:, 2]
+        cy = ay + by * p[:, 2]
+        d = np.hypot(p[:, 0] - cx, p[:, 1] - cy)
+        m = (d < r) & (p[:, 2] < z_cap)
+        if m.sum() < 12:
+            break
+        sel = p[m]
+        w = 1.0 / (1.0 + (d[m] / (0.5 * r)) ** 2)  # Cauchy weights: leaves pull less
+        a = np.column_stack([np.ones(len(sel)), sel[:, 2]]) * w[:, None]
+        sol_x = np.linalg.lstsq(a, sel[:, 0] * w, rcond=None)[0]
+        sol_y = np.linalg.lstsq(a, sel[:, 1] * w, rcond=None)[0]
+        if np.ptp(sel[:, 2]) < 0.03:  # too short to measure a lean
+            sol_x = [np.average(sel[:, 0], weights=w), 0.0]
+            sol_y = [np.average(sel[:, 1], weights=w), 0.0]
+        bx = float(np.clip(sol_x[1], -MAX_LEAN, MAX_LEAN))
+        by = float(np.clip(sol_y[1], -MAX_LEAN, MAX_LEAN))
+        ax = float(sol_x[0] + (sol_x[1] - bx) * np.average(sel[:, 2], weights=w))
+        ay = float(sol_y[0] + (sol_y[1] - by) * np.average(sel[:, 2], weights=w))
+    return ax, ay, bx, by, len(sel)
+
+
+def supported_top(z: np.ndarray, window_m: float = 0.02, min_points: int = 4) -> float:
+    """The highest height with ``min_points`` points within ``window_m`` below it:
+    a floating outlier above a plant does not count as its top."""
+    if len(z) == 0:
+        return 0.0
+    zs = np.sort(z)
+    below = np.arange(len(zs)) - np.searchsorted(zs, zs - window_m) + 1
+    ok = np.flatnonzero(below >= min(min_points, len(zs)))
+    return float(zs[ok[-1]]) if len(ok) else float(zs[-1])
+
+
+def measure_stem(pp: PlantPoints, x: float, y: float, stalk_diameter_m: float, z_cap_m: float,
+                 base_band_m: tuple[float, float], refine: bool, height_radius_m: float,
+                 search_m: float) -> Stem:
+    """Measure one plant near the voted location (x, y)."""
+    p = pp.near(x, y, search_m)
+    if refine and len(p):
+        r0 = max(1.2 * stalk_diameter_m, 0.03)
+        ax, ay, bx, by, n_axis = _fit_axis(p, x, y, z_cap_m, (r0 * 1.6, r0, 0.7 * r0))
+        if np.hypot(ax - x, ay - y) > search_m * 0.6:  # ran off to a neighbour
+            ax, ay, bx, by = x, y, 0.0, 0.0
+    else:
+        ax, ay, bx, by, n_axis = x, y, 0.0, 0.0, 0
+    if len(p) == 0:
+        return Stem(x, y, (0.0, 0.0), 0.0, 0, 0, 0)
+    d = np.hypot(p[:, 0] - (ax + bx * p[:, 2]), p[:, 1] - (ay + by * p[:, 2]))
+    lo, hi = base_band_m
+    low = (p[:, 2] > lo) & (p[:, 2] < hi)
+    base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
+    d0 = np.hypot(p[:, 0] - x, p[:, 1] - y)
+    base0 = int(np.count_nonzero((d0 < max(stalk_diameter_m / 2, 0.015)) & low))
+    col = p[d < height_radius_m, 2]
+    return Stem(ax, ay, (bx, by), supported_top(col), base, base0, n_axis)
