@@ -50,15 +50,30 @@ def _groups(double_of: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return grp
 
 
-def evaluate(det_xy: np.ndarray, det_h: np.ndarray | None, truth_xy: np.ndarray, truth_h: np.ndarray | None,
-             truth_ids: np.ndarray, double_of: np.ndarray, gate: float, units_per_m: float = 1.0) -> Scores:
+def evaluate(
+    det_xy: np.ndarray,
+    det_h: np.ndarray | None,
+    truth_xy: np.ndarray,
+    truth_h: np.ndarray | None,
+    truth_ids: np.ndarray,
+    double_of: np.ndarray,
+    gate: float,
+    units_per_m: float = 1.0,
+) -> Scores:
     """All positions in one frame and unit; ``units_per_m`` converts to metres."""
     if len(truth_xy) == 0:
         raise EvaluationError("the truth holds no plants")
     grp = _groups(double_of, truth_ids)
     n_groups = int(grp.max()) + 1
     big = 1e12
-    d = np.hypot(det_xy[:, None, 0] - truth_xy[None, :, 0], det_xy[:, None, 1] - truth_xy[None, :, 1]) if len(det_xy) else np.zeros((0, len(truth_xy)))
+    d = (
+        np.hypot(
+            det_xy[:, None, 0] - truth_xy[None, :, 0],
+            det_xy[:, None, 1] - truth_xy[None, :, 1],
+        )
+        if len(det_xy)
+        else np.zeros((0, len(truth_xy)))
+    )
     # distance of each detection to each group: its nearest member
     cost = np.full((len(det_xy), n_groups), big)
     member = np.zeros((len(det_xy), n_groups), dtype=int)
@@ -69,7 +84,11 @@ def evaluate(det_xy: np.ndarray, det_h: np.ndarray | None, truth_xy: np.ndarray,
             cost[:, gi] = d[np.arange(len(det_xy)), idx[j]]
             member[:, gi] = idx[j]
     c = np.where(cost <= gate, cost, big)
-    ri, ci = linear_sum_assignment(c) if len(det_xy) else (np.array([], int), np.array([], int))
+    ri, ci = (
+        linear_sum_assignment(c)
+        if len(det_xy)
+        else (np.array([], int), np.array([], int))
+    )
     ok = c[ri, ci] < big
     ri, ci = ri[ok], ci[ok]
     err = cost[ri, ci] / units_per_m * 100
@@ -81,13 +100,24 @@ def evaluate(det_xy: np.ndarray, det_h: np.ndarray | None, truth_xy: np.ndarray,
     h_mae = None
     if det_h is not None and truth_h is not None and matched:
         h_mae = float(np.mean(np.abs(det_h[ri] - truth_h[tm])) * 100)
-    off = (det_xy[ri] - truth_xy[tm]).mean(axis=0) / units_per_m * 100 if matched else np.zeros(2)
+    off = (
+        (det_xy[ri] - truth_xy[tm]).mean(axis=0) / units_per_m * 100
+        if matched
+        else np.zeros(2)
+    )
     return Scores(
-        truth_plants=len(truth_xy), doubles=len(truth_xy) - n_groups, expected=n_groups,
-        detections=len(det_xy), matched=matched, found=round(found, 4), precision=round(precision, 4),
+        truth_plants=len(truth_xy),
+        doubles=len(truth_xy) - n_groups,
+        expected=n_groups,
+        detections=len(det_xy),
+        matched=matched,
+        found=round(found, 4),
+        precision=round(precision, 4),
         f1=round(f1, 4),
         stem_error_mean_cm=round(float(err.mean()), 3) if matched else float("nan"),
-        stem_error_median_cm=round(float(np.median(err)), 3) if matched else float("nan"),
+        stem_error_median_cm=round(float(np.median(err)), 3)
+        if matched
+        else float("nan"),
         stem_error_max_cm=round(float(err.max()), 3) if matched else float("nan"),
         height_mae_cm=round(h_mae, 3) if h_mae is not None else None,
         mean_offset_cm=(round(float(off[0]), 3), round(float(off[1]), 3)),

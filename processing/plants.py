@@ -43,10 +43,14 @@ class Frame:
     units_per_m: float
 
     def to_input(self, aligned: np.ndarray) -> np.ndarray:
-        return self.units_per_m * np.atleast_2d(aligned) @ self.rotation + self.translation
+        return (
+            self.units_per_m * np.atleast_2d(aligned) @ self.rotation + self.translation
+        )
 
     def to_aligned(self, xyz: np.ndarray) -> np.ndarray:
-        return (np.atleast_2d(xyz) - self.translation) @ self.rotation.T / self.units_per_m
+        return (
+            (np.atleast_2d(xyz) - self.translation) @ self.rotation.T / self.units_per_m
+        )
 
 
 @dataclass(frozen=True)

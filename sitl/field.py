@@ -235,7 +235,12 @@ def make_field(spec: FieldSpec) -> Field:
                 continue
             seeds = [x]
             if rng.random() < spec.double_rate:
-                seeds.append(x + rng.choice([-1, 1]) * rng.uniform(0.03, 0.42) * spec.seed_spacing_m)
+                seeds.append(
+                    x
+                    + rng.choice([-1, 1])
+                    * rng.uniform(0.03, 0.42)
+                    * spec.seed_spacing_m
+                )
             for xs in seeds:
                 y = row_y[r] + row_tan[r] * xs + rng.normal(0, spec.lateral_sd_m)
                 raw.append({"row": r, "x": xs, "y": y, "id": -1, "double_of": -1})
@@ -291,7 +296,10 @@ def make_field(spec: FieldSpec) -> Field:
                 base_xyz_m=(float(p["x"]), float(p["y"]), z0),
                 height_m=float(h),
                 stalk_diameter_m=float(rng.uniform(*spec.stalk_diameter_m)),
-                lean_xy=(np.tan(lean) * np.cos(lean_dir), np.tan(lean) * np.sin(lean_dir)),
+                lean_xy=(
+                    np.tan(lean) * np.cos(lean_dir),
+                    np.tan(lean) * np.sin(lean_dir),
+                ),
                 leaf_azimuth_rad=float(np.pi / 2 + rng.normal(0, 0.6)),
                 double_of=p["double_of"],
             )

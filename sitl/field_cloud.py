@@ -42,7 +42,9 @@ def plot_to_cloud_matrix(fld: Field) -> np.ndarray:
     return m
 
 
-def _shade(base: np.ndarray, n: int, rng, spread: float, light: np.ndarray | None = None):
+def _shade(
+    base: np.ndarray, n: int, rng, spread: float, light: np.ndarray | None = None
+):
     f = rng.uniform(1 - spread, 1 + spread, (n, 1))
     if light is not None:
         f = f * light[:, None]
@@ -69,7 +71,10 @@ def _sample_plant(p: Plant, n: int, fld: Field, rng) -> tuple[np.ndarray, np.nda
     # stalk: a leaning, tapering cylinder, barely reconstructed
     n_stalk = int(n * 0.12 * spec.stalk_visibility / 0.25)
     u = rng.random(n_stalk)
-    u = u[(rng.random(n_stalk) < occl + (1 - occl) * u) & _keep_with_gaps(u, rng, spec.plant_hole_rate)]
+    u = u[
+        (rng.random(n_stalk) < occl + (1 - occl) * u)
+        & _keep_with_gaps(u, rng, spec.plant_hole_rate)
+    ]
     z = u * 0.92 * h
     th = rng.uniform(0, 2 * np.pi, u.size)
     r = p.stalk_diameter_m / 2 * (1 - 0.4 * u)
@@ -102,15 +107,24 @@ def _sample_plant(p: Plant, n: int, fld: Field, rng) -> tuple[np.ndarray, np.nda
     for i, m in enumerate(counts):
         node = h * (0.08 + 0.72 * i / max(n_leaves - 1, 1))
         az = p.leaf_azimuth_rad + i * np.pi + rng.normal(0, 0.35)
-        length = spec.leaf_length_factor * h * (0.55 + 0.45 * weights[i] / weights.max())
+        length = (
+            spec.leaf_length_factor * h * (0.55 + 0.45 * weights[i] / weights.max())
+        )
         rise = np.radians(rng.uniform(35, 65))
         droop = np.sin(rise) * rng.uniform(0.8, 1.5)
         peak = length * np.sin(rise) ** 2 / (4 * droop)
         if node + peak > h - 0.02:  # a leaf never overtops its plant
             length *= max(h - 0.02 - node, 0.01) / peak
         s = rng.random(m)
-        s = s[(rng.random(m) < occl + (1 - occl) * (node / h)) & _keep_with_gaps(s, rng, spec.plant_hole_rate)]
-        t = rng.uniform(-0.5, 0.5, s.size) * width_max * np.sin(np.pi * np.clip(s, 0.05, 1)) ** 0.6
+        s = s[
+            (rng.random(m) < occl + (1 - occl) * (node / h))
+            & _keep_with_gaps(s, rng, spec.plant_hole_rate)
+        ]
+        t = (
+            rng.uniform(-0.5, 0.5, s.size)
+            * width_max
+            * np.sin(np.pi * np.clip(s, 0.05, 1)) ** 0.6
+        )
         reach = length * np.cos(rise) * s + 0.35 * length * s**2
         zl = node + length * (np.sin(rise) * s - droop * s * s)
         d = np.array([np.cos(az), np.sin(az)])
@@ -154,7 +168,15 @@ def _sample_weeds(fld: Field, rng) -> tuple[np.ndarray, np.ndarray]:
         r = w.height_m * 0.8 * np.sqrt(rng.random(k))
         th = rng.uniform(0, 2 * np.pi, k)
         z = w.height_m * (1 - (r / (w.height_m * 0.8)) ** 2) * rng.uniform(0.3, 1.0, k)
-        pts.append(np.column_stack([w.xyz_m[0] + r * np.cos(th), w.xyz_m[1] + r * np.sin(th), w.xyz_m[2] + z]))
+        pts.append(
+            np.column_stack(
+                [
+                    w.xyz_m[0] + r * np.cos(th),
+                    w.xyz_m[1] + r * np.sin(th),
+                    w.xyz_m[2] + z,
+                ]
+            )
+        )
     if not pts:
         return np.empty((0, 3)), np.empty((0, 3))
     xyz = np.concatenate(pts)
@@ -165,15 +187,25 @@ def _sample_outliers(fld: Field, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     x0, x1, y0, y1 = fld.extent_m
     hmax = fld.spec.height_m[1]
     xyz = np.column_stack(
-        [rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(-0.3, 1.6 * hmax + 0.2, n)]
+        [
+            rng.uniform(x0, x1, n),
+            rng.uniform(y0, y1, n),
+            rng.uniform(-0.3, 1.6 * hmax + 0.2, n),
+        ]
     )
     blobs = []
     for _ in range(fld.spec.blob_count):
-        c = [rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(0.1, 1.5 * hmax + 0.2)]
+        c = [
+            rng.uniform(x0, x1),
+            rng.uniform(y0, y1),
+            rng.uniform(0.1, 1.5 * hmax + 0.2),
+        ]
         blobs.append(c + rng.normal(0, 0.02, (int(rng.integers(50, 300)), 3)))
     if blobs:
         xyz = np.concatenate([xyz, *blobs])
-    rgb = np.repeat(rng.uniform(90, 230, (len(xyz), 1)), 3, axis=1) + rng.normal(0, 10, (len(xyz), 3))
+    rgb = np.repeat(rng.uniform(90, 230, (len(xyz), 1)), 3, axis=1) + rng.normal(
+        0, 10, (len(xyz), 3)
+    )
     return xyz, np.clip(rgb, 0, 255)
 
 
@@ -208,7 +240,14 @@ def sample_cloud(fld: Field) -> SampledCloud:
     for p in fld.plants:
         b = m[:3, :3] @ np.array(p.base_xyz_m) + m[:3, 3]
         truth.append(
-            {"plant_id": p.plant_id, "row": p.row, "x": b[0], "y": b[1], "z": b[2],
-             "height_m": p.height_m, "double_of": p.double_of}
+            {
+                "plant_id": p.plant_id,
+                "row": p.row,
+                "x": b[0],
+                "y": b[1],
+                "z": b[2],
+                "height_m": p.height_m,
+                "double_of": p.double_of,
+            }
         )
     return SampledCloud(xyz=xyz, rgb=rgb[order], truth=truth, plot_to_cloud=m)

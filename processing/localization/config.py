@@ -22,16 +22,22 @@ class LocateConfig:
     method: str = "voting"
     # --- the paper's values, used as given ---
     height_clusters: int = 9  # K of the K-means on heights
-    row_tolerance_m: float = 0.05  # the paper's row check; 'adaptive' widens it from the data
+    row_tolerance_m: float = (
+        0.05  # the paper's row check; 'adaptive' widens it from the data
+    )
     cell_m: float = 0.005  # voting grid resolution (paper: ~0.56 cm)
     # --- where we go beyond the paper (switch off to reproduce it) ---
     local_ground: bool = True  # a soil surface, not one global plane
     occupancy_votes: bool = True  # a cylinder votes per height level it holds points at
-    refine_positions: bool = True  # sub-cell stem base from the fitted (leaning) stalk axis
+    refine_positions: bool = (
+        True  # sub-cell stem base from the fitted (leaning) stalk axis
+    )
     adaptive_row_tolerance: bool = True
     validate_stems: bool = True  # a plant needs stem evidence near the soil
     # --- fitting ---
-    fit_sample: int = 200_000  # points used for the ground plane and the Hough transform
+    fit_sample: int = (
+        200_000  # points used for the ground plane and the Hough transform
+    )
     ransac_iterations: int = 400
     seed: int = 0
 
@@ -43,9 +49,13 @@ class LocateConfig:
         for name in ("row_spacing_m", "seed_spacing_m", "stalk_diameter_m", "cell_m"):
             v = getattr(self, name)
             if not (v > 0 and v < 100):
-                raise ValueError(f"--{name.removesuffix('_m').replace('_', '-')} must be a positive length in metres, got {v}")
+                raise ValueError(
+                    f"--{name.removesuffix('_m').replace('_', '-')} must be a positive length in metres, got {v}"
+                )
         if self.seed_spacing_m >= self.row_spacing_m * 4:
-            raise ValueError("--seed-spacing is larger than four row spacings: check the units (metres)")
+            raise ValueError(
+                "--seed-spacing is larger than four row spacings: check the units (metres)"
+            )
         if self.stalk_diameter_m >= self.seed_spacing_m:
             raise ValueError("--stalk-diameter must be smaller than --seed-spacing")
         if self.units not in ("auto", *UNITS_PER_M):

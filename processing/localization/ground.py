@@ -24,7 +24,9 @@ class Plane:
         return xyz @ self.normal - self.d
 
 
-def fit_ground_plane(sample: np.ndarray, iterations: int, rng: np.random.Generator) -> Plane:
+def fit_ground_plane(
+    sample: np.ndarray, iterations: int, rng: np.random.Generator
+) -> Plane:
     """RANSAC for the dominant plane, refined by least squares, oriented so plants are up.
 
     The inlier threshold is scale-free: a fraction of the plot's size, since the
@@ -78,12 +80,16 @@ class SoilSurface:
     sigma_m: float  # spread of soil points about the surface
 
     def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        fx = (np.asarray(x) - self.x0) / self.cell_m
-        fy = (np.asarray(y) - self.y0) / self.cell_m
+        fx = (
+            np.asarray(x) - self.x0
+        ) / self.cell_m - 0.5  # grid values sit at cell centres
+        fy = (np.asarray(y) - self.y0) / self.cell_m - 0.5
         return ndimage.map_coordinates(self.grid, [fy, fx], order=1, mode="nearest")
 
 
-def fit_soil_surface(xyz: np.ndarray, cell_m: float, smooth_cells: float = 1.0) -> SoilSurface:
+def fit_soil_surface(
+    xyz: np.ndarray, cell_m: float, smooth_cells: float = 1.0
+) -> SoilSurface:
     """A robust soil surface from soil points: trimmed cell means, gaps filled smoothly."""
     x0, y0 = xyz[:, 0].min(), xyz[:, 1].min()
     ix = ((xyz[:, 0] - x0) / cell_m).astype(np.int64)

@@ -43,20 +43,25 @@ def _envelope_weight(freqs: np.ndarray, f_lo: float) -> np.ndarray:
     return (1 - np.exp(-2 * (np.pi * sigma * freqs) ** 2)) ** 2
 
 
-def _band_power(uv: np.ndarray, angles: np.ndarray, f_lo: float, f_hi: float, span: float):
+def _band_power(
+    uv: np.ndarray, angles: np.ndarray, f_lo: float, f_hi: float, span: float
+):
     """Per angle: the strongest periodicity (power, frequency) in the allowed band."""
     width = span / N_BINS
     pad = 4 * N_BINS
     freqs = np.fft.rfftfreq(pad, d=width)
     band = (freqs >= f_lo) & (freqs <= f_hi)
     env = _envelope_weight(freqs, f_lo)
+    idx = np.flatnonzero(band)
     out = []
     for a in angles:
         r = uv[:, 0] * np.cos(a) + uv[:, 1] * np.sin(a)
         h = _histogram(r, -span / 2, width)
         p = np.abs(np.fft.rfft(h - h.mean(), n=pad)) ** 2 / max(h.sum(), 1) ** 2 * env
-        k = int(np.argmax(np.where(band, p, -1)))
-        out.append((p[k], freqs[k]))
+        # a comb of narrow rows has a harmonic at 2f too; the plot's outline does not
+        score = p[idx] + p[np.minimum(2 * idx, len(p) - 1)]
+        k = int(np.argmax(score))
+        out.append((score[k], freqs[idx[k]]))
     return np.array(out)
 
 
@@ -117,7 +122,9 @@ def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | No
     counts = near.sum(axis=0).astype(float)
     if counts.max() <= 0:
         return None
-    keep = counts >= 0.2 * np.median(np.sort(counts)[-max(2, int(np.sum(counts > 0.2 * counts.max()))):])
+    keep = counts >= 0.2 * np.median(
+        np.sort(counts)[-max(2, int(np.sum(counts > 0.2 * counts.max()))) :]
+    )
     keep &= counts >= 0.1 * counts.max()
     offsets, weights = [], []
     for j in np.flatnonzero(keep):
@@ -127,6 +134,8 @@ def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | No
     offsets = np.array(offsets)
     if len(offsets) >= 2:  # evenly spaced: the common step by least squares
         k_idx = np.round((offsets - offsets[0]) / spacing)
-        spacing = float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
+        spacing = (
+            float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
+        )
     shift = centre[0] * np.cos(angle) + centre[1] * np.sin(angle)
     return RowSet(angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights))

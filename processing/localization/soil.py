@@ -29,10 +29,16 @@ class HeightClusters:
         return float((self.means_m[top] + self.means_m[top + 1]) / 2)
 
 
-def cluster_heights(z: np.ndarray, k: int, rng: np.random.Generator, sample: int = 100_000) -> HeightClusters:
+def cluster_heights(
+    z: np.ndarray, k: int, rng: np.random.Generator, sample: int = 100_000
+) -> HeightClusters:
     """Cluster heights into k groups; the soil clusters are the most populous one,
     those below it, and those just above it of comparable size (Table I's 2 and 3)."""
-    sub = z[rng.choice(len(z), min(len(z), sample), replace=False)] if len(z) > sample else z
+    sub = (
+        z[rng.choice(len(z), min(len(z), sample), replace=False)]
+        if len(z) > sample
+        else z
+    )
     init = np.quantile(sub, (np.arange(k) + 0.5) / k)
     centres, _ = kmeans(sub[:, None].astype(float), init[:, None], thresh=1e-6)
     means = np.sort(centres[:, 0])
@@ -41,7 +47,11 @@ def cluster_heights(z: np.ndarray, k: int, rng: np.random.Generator, sample: int
     g = int(np.argmax(counts))
     soil = np.arange(len(means)) <= g
     j = g + 1
-    while j < len(means) and counts[j] >= 0.3 * counts[j - 1] and counts[j] >= 0.1 * counts[g]:
+    while (
+        j < len(means)
+        and counts[j] >= 0.3 * counts[j - 1]
+        and counts[j] >= 0.1 * counts[g]
+    ):
         soil[j] = True
         j += 1
     return HeightClusters(means, counts, soil)

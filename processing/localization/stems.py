@@ -35,7 +35,9 @@ class PlantPoints:
         return self.xyz[self.tree.query_ball_point((x, y), r)]
 
 
-def _fit_axis(p: np.ndarray, x: float, y: float, z_cap: float, radii: tuple[float, ...]):
+def _fit_axis(
+    p: np.ndarray, x: float, y: float, z_cap: float, radii: tuple[float, ...]
+):
     """Weighted line fit x(z), y(z) through the stalk points, shrinking the radius."""
     ax, ay, bx, by = x, y, 0.0, 0.0
     sel = p[:0]
@@ -72,9 +74,17 @@ def supported_top(z: np.ndarray, window_m: float = 0.02, min_points: int = 4) ->
     return float(zs[ok[-1]]) if len(ok) else float(zs[-1])
 
 
-def measure_stem(pp: PlantPoints, x: float, y: float, stalk_diameter_m: float, z_cap_m: float,
-                 base_band_m: tuple[float, float], refine: bool, height_radius_m: float,
-                 search_m: float) -> Stem:
+def measure_stem(
+    pp: PlantPoints,
+    x: float,
+    y: float,
+    stalk_diameter_m: float,
+    z_cap_m: float,
+    base_band_m: tuple[float, float],
+    refine: bool,
+    height_radius_m: float,
+    search_m: float,
+) -> Stem:
     """Measure one plant near the voted location (x, y)."""
     p = pp.near(x, y, search_m)
     if refine and len(p):

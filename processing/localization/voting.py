@@ -29,8 +29,13 @@ def _disk(radius_cells: float) -> np.ndarray:
     return (xx * xx + yy * yy <= radius_cells**2 + 1e-9).astype(np.float32)
 
 
-def cast_votes(xyz: np.ndarray, cell_m: float, stalk_diameter_m: float, z_cap_m: float,
-               occupancy: bool) -> VoteGrid:
+def cast_votes(
+    xyz: np.ndarray,
+    cell_m: float,
+    stalk_diameter_m: float,
+    z_cap_m: float,
+    occupancy: bool,
+) -> VoteGrid:
     """Every plant point votes for each stalk location (a cylinder of the stalk's
     diameter) that could have produced it.
 
@@ -47,7 +52,9 @@ def cast_votes(xyz: np.ndarray, cell_m: float, stalk_diameter_m: float, z_cap_m:
     radius = stalk_diameter_m / 2 / cell_m
     low = xyz[:, 2] < z_cap_m
     if not occupancy:
-        hist = np.bincount(flat[low], minlength=nx * ny).reshape(ny, nx).astype(np.float32)
+        hist = (
+            np.bincount(flat[low], minlength=nx * ny).reshape(ny, nx).astype(np.float32)
+        )
         votes = ndimage.convolve(hist, _disk(radius), mode="constant")
         return VoteGrid(votes, float(x0), float(y0), cell_m, z_cap_m)
     dz = float(np.clip(z_cap_m / 24, 0.004, 0.02))
@@ -56,16 +63,22 @@ def cast_votes(xyz: np.ndarray, cell_m: float, stalk_diameter_m: float, z_cap_m:
     order = np.argsort(iz, kind="stable")
     iz, fl = iz[order], fl[order]
     bounds = np.searchsorted(iz, np.arange(iz.max() + 2 if len(iz) else 1))
-    side = max(1, int(round(2 * radius * np.sqrt(np.pi) / 2)))  # square of the disk's area
+    side = max(
+        1, int(round(2 * radius * np.sqrt(np.pi) / 2))
+    )  # square of the disk's area
     votes = np.zeros((ny, nx), np.float32)
     for k in range(len(bounds) - 1):
-        weight = 2.0 - 1.5 * (k + 0.5) * dz / z_cap_m  # stems stand on the soil; leaves float
+        weight = (
+            2.0 - 1.5 * (k + 0.5) * dz / z_cap_m
+        )  # stems stand on the soil; leaves float
         sl = fl[bounds[k] : bounds[k + 1]]
         if len(sl) == 0:
             continue
         occ = np.zeros(nx * ny, np.float32)
         occ[sl] = 1.0
-        votes += weight * (ndimage.uniform_filter(occ.reshape(ny, nx), side, mode="constant") > 1e-6)
+        votes += weight * (
+            ndimage.uniform_filter(occ.reshape(ny, nx), side, mode="constant") > 1e-6
+        )
     return VoteGrid(votes, float(x0), float(y0), cell_m, z_cap_m)
 
 
@@ -76,19 +89,30 @@ class Candidate:
     votes: float
 
 
-def candidates(grid: VoteGrid, stalk_diameter_m: float, min_fraction: float = 0.05) -> list[Candidate]:
+def candidates(
+    grid: VoteGrid, stalk_diameter_m: float, min_fraction: float = 0.05
+) -> list[Candidate]:
     """Local maxima of the votes, strongest first."""
     size = max(3, int(round(stalk_diameter_m / grid.cell_m)) | 1)
     v = grid.votes
-    peak = (v == ndimage.maximum_filter(v, size=size, mode="constant")) & (v > min_fraction * v.max())
+    peak = (v == ndimage.maximum_filter(v, size=size, mode="constant")) & (
+        v > min_fraction * v.max()
+    )
     iy, ix = np.nonzero(peak)
     order = np.argsort(-v[iy, ix], kind="stable")
     xs, ys = grid.xy(iy[order], ix[order])
-    return [Candidate(float(x), float(y), float(s)) for x, y, s in zip(xs, ys, v[iy, ix][order])]
+    return [
+        Candidate(float(x), float(y), float(s))
+        for x, y, s in zip(xs, ys, v[iy, ix][order])
+    ]
 
 
-def extract(cands: list[Candidate], row_y_m: np.ndarray, row_tolerance_m: float,
-            suppress_m: float) -> tuple[list[Candidate], list[list[Candidate]]]:
+def extract(
+    cands: list[Candidate],
+    row_y_m: np.ndarray,
+    row_tolerance_m: float,
+    suppress_m: float,
+) -> tuple[list[Candidate], list[list[Candidate]]]:
     """The paper's loop: strongest first; keep it if within the row tolerance of a
     row and not within ``suppress_m`` of a plant already kept.
 
@@ -99,7 +123,11 @@ def extract(cands: list[Candidate], row_y_m: np.ndarray, row_tolerance_m: float,
     kx = np.empty(0)
     ky = np.empty(0)
     ys = np.array([c.y_m for c in cands])
-    on_row = np.min(np.abs(ys[:, None] - row_y_m[None, :]), axis=1) <= row_tolerance_m if len(cands) else []
+    on_row = (
+        np.min(np.abs(ys[:, None] - row_y_m[None, :]), axis=1) <= row_tolerance_m
+        if len(cands)
+        else []
+    )
     for c, ok in zip(cands, on_row):
         if not ok:
             continue

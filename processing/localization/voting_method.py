@@ -59,10 +59,13 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
         n = plane.normal
         e1, e2 = _plane_basis(n)
         h = plane.heights(sample)
-        crop = sample[(h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))]
-        if len(crop) < 300:
-            raise LocateError("no plants stand above the soil: the cloud looks like bare ground")
-        uv = np.column_stack([crop @ e1, crop @ e2])
+        uv_all = np.column_stack([sample @ e1, sample @ e2])
+        keep = (h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))
+        if keep.sum() < 300:
+            raise LocateError(
+                "no plants stand above the soil: the cloud looks like bare ground"
+            )
+        uv = uv_all[keep]
         span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
         if cfg.units == "auto":  # at least three rows, at most forty
             s_range = (span / 40, span / 2.2)
@@ -75,11 +78,22 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
                     f"{cfg.row_spacing_m} m: check --units or --row-spacing"
                 )
         rs = rows.find_rows(uv, s_range)
-        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < 0.02:
-            raise LocateError("no crop rows found: the plants show no evenly spaced parallel rows")
-    upm = rs.spacing / cfg.row_spacing_m if cfg.units == "auto" else UNITS_PER_M[cfg.units]
+        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < 0.06:
+            raise LocateError(
+                "no crop rows found: the plants show no evenly spaced parallel rows"
+            )
+    upm = (
+        rs.spacing / cfg.row_spacing_m
+        if cfg.units == "auto"
+        else UNITS_PER_M[cfg.units]
+    )
     if cfg.units != "auto" and abs(rs.spacing / (cfg.row_spacing_m * upm) - 1) > 0.05:
-        log.warning("rows measure %.4g %s apart, not the %.4g m given", rs.spacing, cfg.units, cfg.row_spacing_m)
+        log.warning(
+            "rows measure %.4g %s apart, not the %.4g m given",
+            rs.spacing,
+            cfg.units,
+            cfg.row_spacing_m,
+        )
     nr = np.cos(rs.angle_rad) * e1 + np.sin(rs.angle_rad) * e2  # across the rows
     dr = np.cross(nr, n)  # along the rows; [dr, nr, n] is right-handed
     rot = np.vstack([dr, nr, n])
@@ -90,7 +104,9 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
     """Locate every plant in ``cloud``. Raises LocateError when the cloud has no field."""
     cfg.validate()
     if len(cloud) < MIN_POINTS:
-        raise LocateError(f"only {len(cloud)} points: a plot needs at least {MIN_POINTS}")
+        raise LocateError(
+            f"only {len(cloud)} points: a plot needs at least {MIN_POINTS}"
+        )
     rng = np.random.default_rng(cfg.seed)
     timer = _Timer()
     xyz = cloud.xyz
@@ -112,7 +128,9 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         g = int(np.argmax(clusters.counts))
         soil_pts = clusters.soil[labels] & (labels >= g)
         if cfg.local_ground:
-            surf = ground.fit_soil_surface(al[soil_pts], cell_m=max(0.03, cfg.row_spacing_m / 16))
+            surf = ground.fit_soil_surface(
+                al[soil_pts], cell_m=max(0.03, cfg.row_spacing_m / 16)
+            )
             al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
             band = max(4 * surf.sigma_m, 0.01)
         else:  # the paper: one plane at the soil clusters' level
@@ -122,12 +140,16 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         plant_mask = al[:, 2] > band
         plants_xyz = al[plant_mask]
         if len(plants_xyz) < 200:
-            raise LocateError("no plants stand above the soil: the cloud looks like bare ground")
+            raise LocateError(
+                "no plants stand above the soil: the cloud looks like bare ground"
+            )
         canopy_h = float(np.percentile(plants_xyz[:, 2], 95))
 
     with timer.stage("votes"):
         z_cap = float(np.clip(0.5 * canopy_h, min(canopy_h, 0.1), 0.45))
-        grid = voting.cast_votes(plants_xyz, cfg.cell_m, cfg.stalk_diameter_m, z_cap, cfg.occupancy_votes)
+        grid = voting.cast_votes(
+            plants_xyz, cfg.cell_m, cfg.stalk_diameter_m, z_cap, cfg.occupancy_votes
+        )
         cands = voting.candidates(grid, cfg.stalk_diameter_m)
 
     with timer.stage("extract"):
@@ -138,7 +160,9 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
             # widen the paper's 5 cm to what this field's strong plants need
             strong = [c for c in kept if c.votes >= np.median([k.votes for k in kept])]
             res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
-            tol = float(np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m))
+            tol = float(
+                np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m)
+            )
             kept, supp = voting.extract(cands, row_y, tol, half)
         if not kept:
             raise LocateError("rows were found but no plant stands on them")
@@ -147,8 +171,17 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         pp = stems.PlantPoints(plants_xyz)
         base_band = (band, band + max(0.06, 0.25 * z_cap))
         measured = [
-            stems.measure_stem(pp, c.x_m, c.y_m, cfg.stalk_diameter_m, z_cap, base_band,
-                               cfg.refine_positions, max(0.04, cfg.stalk_diameter_m), 0.8 * half)
+            stems.measure_stem(
+                pp,
+                c.x_m,
+                c.y_m,
+                cfg.stalk_diameter_m,
+                z_cap,
+                base_band,
+                cfg.refine_positions,
+                max(0.04, cfg.stalk_diameter_m),
+                0.8 * half,
+            )
             for c in kept
         ]
         votes = np.array([c.votes for c in kept])
@@ -160,28 +193,51 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
             ref = float(np.percentile(votes, 90))
             has_base = base >= max(3.0, 0.1 * float(np.median(base)))
             ok = (votes >= 0.2 * ref) & (has_base | (votes >= 0.6 * ref))
-            ok &= ~_dominated(np.array([[m.x_m, m.y_m] for m in measured]), votes, 0.75 * cfg.seed_spacing_m)
+            ok &= ~_dominated(
+                np.array([[m.x_m, m.y_m] for m in measured]),
+                votes,
+                0.75 * cfg.seed_spacing_m,
+            )
         doubles = [
-            any(np.hypot(s.x_m - c.x_m, s.y_m - c.y_m) > 1.3 * cfg.stalk_diameter_m and s.votes >= 0.6 * c.votes for s in sp)
+            any(
+                np.hypot(s.x_m - c.x_m, s.y_m - c.y_m) > 1.3 * cfg.stalk_diameter_m
+                and s.votes >= 0.6 * c.votes
+                for s in sp
+            )
             for c, sp in zip(kept, supp)
         ]
 
     with timer.stage("output"):
         sel = np.flatnonzero(ok)
-        aligned = np.array([[measured[i].x_m, measured[i].y_m] for i in sel]).reshape(-1, 2)
-        ground_z = surf.height_at(aligned[:, 0], aligned[:, 1]) if surf is not None else np.full(len(sel), clusters.means_m[g])
+        aligned = np.array([[measured[i].x_m, measured[i].y_m] for i in sel]).reshape(
+            -1, 2
+        )
+        ground_z = (
+            surf.height_at(aligned[:, 0], aligned[:, 1])
+            if surf is not None
+            else np.full(len(sel), clusters.means_m[g])
+        )
         base_in = frame.to_input(np.column_stack([aligned, ground_z]))
-        row_of = np.array([int(np.argmin(np.abs(row_y - y))) for y in aligned[:, 1]], dtype=int)
+        row_of = np.array(
+            [int(np.argmin(np.abs(row_y - y))) for y in aligned[:, 1]], dtype=int
+        )
         order = np.lexsort((aligned[:, 0], row_of))
         plants = tuple(
             PlantDetection(
-                plant_id=int(k), row=int(row_of[i]), x=float(base_in[i, 0]), y=float(base_in[i, 1]),
-                z=float(base_in[i, 2]), height_m=float(measured[sel[i]].height_m),
-                score=float(votes[sel[i]] / med), probable_double=bool(doubles[sel[i]]),
+                plant_id=int(k),
+                row=int(row_of[i]),
+                x=float(base_in[i, 0]),
+                y=float(base_in[i, 1]),
+                z=float(base_in[i, 2]),
+                height_m=float(measured[sel[i]].height_m),
+                score=float(votes[sel[i]] / med),
+                probable_double=bool(doubles[sel[i]]),
             )
             for k, i in enumerate(order)
         )
-        row_summaries = _row_summaries(row_y, aligned[order], row_of[order], np.array(doubles)[sel][order], cfg)
+        row_summaries = _row_summaries(
+            row_y, aligned[order], row_of[order], np.array(doubles)[sel][order], cfg
+        )
         canopy, extent = _canopy_raster(al, plant_mask)
 
     heights = np.array([p.height_m for p in plants])
@@ -191,7 +247,11 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         "soil_points": int(soil_pts.sum()),
         "ground_plane_inliers": round(plane.inlier_fraction, 4),
         "height_clusters": [
-            {"mean_height_m": round(float(m - clusters.means_m[g]), 4), "points": int(c), "soil": bool(s)}
+            {
+                "mean_height_m": round(float(m - clusters.means_m[g]), 4),
+                "points": int(c),
+                "soil": bool(s),
+            }
             for m, c, s in zip(clusters.means_m, clusters.counts, clusters.soil)
         ],
         "soil_sigma_m": round(surf.sigma_m, 4) if surf else None,
@@ -218,7 +278,9 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
     )
 
 
-def _dominated(xy: np.ndarray, votes: np.ndarray, radius_m: float, ratio: float = 0.65) -> np.ndarray:
+def _dominated(
+    xy: np.ndarray, votes: np.ndarray, radius_m: float, ratio: float = 0.65
+) -> np.ndarray:
     """A leaf-overlap maximum: a weak peak closer to a much stronger plant than a
     planter puts seeds (beyond the paper's half-spacing suppression)."""
     d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
@@ -229,20 +291,45 @@ def _dominated(xy: np.ndarray, votes: np.ndarray, radius_m: float, ratio: float 
 def _describe(v: np.ndarray) -> dict:
     if len(v) == 0:
         return {}
-    return {k: round(float(f(v)), 4) for k, f in
-            (("mean", np.mean), ("median", np.median), ("min", np.min), ("max", np.max), ("std", np.std))}
+    return {
+        k: round(float(f(v)), 4)
+        for k, f in (
+            ("mean", np.mean),
+            ("median", np.median),
+            ("min", np.min),
+            ("max", np.max),
+            ("std", np.std),
+        )
+    }
 
 
-def _row_summaries(row_y, xy, row_of, doubles, cfg: LocateConfig) -> tuple[RowSummary, ...]:
+def _row_summaries(
+    row_y, xy, row_of, doubles, cfg: LocateConfig
+) -> tuple[RowSummary, ...]:
     out = []
     for r, y in enumerate(row_y):
         m = row_of == r
         xs = np.sort(xy[m, 0])
         d = np.diff(xs)
-        gaps = int(np.sum(np.maximum(np.round(d / cfg.seed_spacing_m) - 1, 0)[d > 1.5 * cfg.seed_spacing_m]))
+        gaps = int(
+            np.sum(
+                np.maximum(np.round(d / cfg.seed_spacing_m) - 1, 0)[
+                    d > 1.5 * cfg.seed_spacing_m
+                ]
+            )
+        )
         length = float(np.ptp(xs) + cfg.seed_spacing_m) if len(xs) else 0.0
-        out.append(RowSummary(r, float(y), length, int(m.sum()), gaps, int(doubles[m].sum()),
-                              float(np.mean(d)) if len(d) else None))
+        out.append(
+            RowSummary(
+                r,
+                float(y),
+                length,
+                int(m.sum()),
+                gaps,
+                int(doubles[m].sum()),
+                float(np.mean(d)) if len(d) else None,
+            )
+        )
     return tuple(out)
 
 

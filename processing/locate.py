@@ -1,0 +1,88 @@
+"""The locate stage: a cloud file in, the plant map files out.
+
+main(config, cloud_path, out_dir) -> {"plants_csv": ..., "summary": ..., ...}
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from processing import georef, plantmap_io, report
+from processing.atomic import write_text
+from processing.cloud import GeoReference
+from processing.cloud_io import read_cloud
+from processing.errors import LocateError
+from processing.localization.config import LocateConfig
+from processing.localization.voting_method import locate as locate_voting
+from processing.plants import PlantMap
+
+log = logging.getLogger("processing")
+METHODS = {"voting": locate_voting}
+
+
+def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:
+    """Attach lat/lon to each plant and the rows' compass bearing."""
+    if not pm.plants:
+        return pm
+    xyz = np.array([[p.x, p.y, p.z] for p in pm.plants])
+    ll = georef.to_lat_lon(xyz, ref)
+    plants = tuple(
+        replace(p, lat=float(a), lon=float(b)) for p, (a, b) in zip(pm.plants, ll)
+    )
+    d = pm.frame.rotation[0]  # row direction in the cloud frame: x east, y north
+    azimuth = float(np.degrees(np.arctan2(d[0], d[1])) % 180.0)
+    return replace(pm, plants=plants, row_azimuth_deg=azimuth)
+
+
+def main(
+    cfg: LocateConfig,
+    cloud_path: Path,
+    out_dir: Path,
+    *,
+    origin: tuple | None = None,
+    drop_invalid: bool = False,
+    picture: bool = True,
+) -> dict[str, Path]:
+    """Locate the plants of ``cloud_path`` and write the plant map into ``out_dir``."""
+    cfg.validate()
+    if cfg.method not in METHODS:
+        raise LocateError(
+            f"--method must be one of {', '.join(METHODS)}, got {cfg.method!r}"
+        )
+    log.info("locate %s with %s", cloud_path, cfg)
+    t0 = time.perf_counter()
+    cloud = read_cloud(cloud_path, drop_invalid=drop_invalid)
+    t_read = time.perf_counter() - t0
+    if origin is not None:
+        cloud = replace(cloud, georef=GeoReference(origin_lat_lon_alt=tuple(origin)))
+    pm = METHODS[cfg.method](cloud, cfg)
+    if cloud.georef is not None:
+        pm = georeference(pm, cloud.georef)
+    pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = {}
+    t1 = time.perf_counter()
+    if picture:
+        written["report"] = report.write_report(
+            out_dir / "report.png",
+            pm,
+            title=f"{Path(cloud_path).name}: {len(pm.plants)} plants",
+        )
+    if cloud.georef is not None:
+        written["plants_geojson"] = write_text(
+            out_dir / "plants.geojson", plantmap_io.plants_geojson(pm)
+        )
+    pm.stats["timings_s"]["write"] = round(time.perf_counter() - t1, 4)
+    pm.stats["timings_s"]["total"] = round(time.perf_counter() - t0, 4)
+    data = plantmap_io.summary(pm, asdict(cfg), str(cloud_path))
+    written["summary"] = plantmap_io.write_summary(out_dir / "summary.json", data)
+    written["plants_csv"] = write_text(
+        out_dir / "plants.csv", plantmap_io.plants_csv(pm)
+    )  # last: the map is complete
+    return written

@@ -1,0 +1,169 @@
+"""Plant map files: plants.csv, plants.geojson, summary.json; and tables read back."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from processing.atomic import write_text
+from processing.errors import EvaluationError
+from processing.plants import PlantMap
+
+PLANT_COLUMNS = ["plant_id", "row", "x", "y", "z", "height_m", "score"]
+
+
+def plants_csv(pm: PlantMap) -> str:
+    geo = any(p.lat is not None for p in pm.plants)
+    cols = PLANT_COLUMNS + (["lat", "lon"] if geo else [])
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for p in pm.plants:
+        row = [
+            p.plant_id,
+            p.row,
+            f"{p.x:.6f}",
+            f"{p.y:.6f}",
+            f"{p.z:.6f}",
+            f"{p.height_m:.4f}",
+            f"{p.score:.3f}",
+        ]
+        if geo:
+            row += [f"{p.lat:.9f}", f"{p.lon:.9f}"]
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def plants_geojson(pm: PlantMap) -> str:
+    feats = [
+        {
+            "type": "Feature",
+            "geometry": {
+                "type": "Point",
+                "coordinates": [round(p.lon, 9), round(p.lat, 9)],
+            },
+            "properties": {
+                "plant_id": p.plant_id,
+                "row": p.row,
+                "height_m": round(p.height_m, 4),
+                "score": round(p.score, 3),
+                "probable_double": p.probable_double,
+            },
+        }
+        for p in pm.plants
+    ]
+    return json.dumps({"type": "FeatureCollection", "features": feats}, indent=1)
+
+
+def summary(pm: PlantMap, config: dict, source: str) -> dict:
+    upm = pm.frame.units_per_m
+    n_rows = len(pm.rows)
+    lengths = [r.length_m for r in pm.rows if r.plants]
+    mean_len = float(np.mean(lengths)) if lengths else 0.0
+    area_ha = n_rows * config["row_spacing_m"] * mean_len / 1e4
+    gaps = [asdict(r) for r in pm.rows]
+    return {
+        "source": source,
+        "method": config.get("method", "voting"),
+        "parameters": config,
+        "units_per_m": round(upm, 6),
+        "units": pm.units_note,
+        "rows": {
+            "count": n_rows,
+            "azimuth_deg": None
+            if pm.row_azimuth_deg is None
+            else round(pm.row_azimuth_deg, 3),
+            "angle_in_cloud_deg": round(pm.row_angle_input_deg, 3),
+            "spacing_cloud_units": round(pm.measured_row_spacing, 6),
+            "spacing_m": round(pm.measured_row_spacing / upm, 5),
+            "per_row": gaps,
+        },
+        "plants": len(pm.plants),
+        "plants_per_row": [r.plants for r in pm.rows],
+        "stand_density_plants_per_ha": round(len(pm.plants) / area_ha)
+        if area_ha > 0
+        else None,
+        "gaps": sum(r.gaps for r in pm.rows),
+        "probable_doubles": [p.plant_id for p in pm.plants if p.probable_double],
+        "height_m": pm.stats.get("height_m", {}),
+        "stats": {
+            k: v for k, v in pm.stats.items() if k not in ("height_m", "timings_s")
+        },
+        "timings_s": pm.stats.get("timings_s", {}),
+    }
+
+
+def write_summary(path: Path, data: dict) -> Path:
+    return write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
+def read_table(path: Path, required: list[str]) -> dict[str, np.ndarray]:
+    """A CSV of plants or truth as columns; EvaluationError naming the problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise EvaluationError(f"{path}: no such file")
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise EvaluationError(f"{path}: not a CSV table ({exc})") from exc
+    if not rows:
+        header = path.read_text(errors="replace").splitlines()[:1]
+        if header and all(c in header[0] for c in required):
+            return {c: np.empty(0) for c in required}
+        raise EvaluationError(f"{path}: the table is empty")
+    missing = [c for c in required if c not in rows[0]]
+    if missing:
+        raise EvaluationError(f"{path}: missing column(s) {', '.join(missing)}")
+    out = {}
+    for c in rows[0]:
+        try:
+            out[c] = np.array([float(r[c]) for r in rows])
+        except (TypeError, ValueError):
+            if c in required:
+                bad = next(i for i, r in enumerate(rows) if not _is_float(r[c]))
+                raise EvaluationError(
+                    f"{path}: line {bad + 2}: column {c} is not a number: {rows[bad][c]!r}"
+                ) from None
+    return out
+
+
+def read_geojson_points(path: Path) -> dict[str, np.ndarray]:
+    """Points of a GeoJSON FeatureCollection as lat, lon and numeric properties."""
+    try:
+        data = json.loads(Path(path).read_text())
+        feats = data["features"]
+        lon = np.array([f["geometry"]["coordinates"][0] for f in feats], float)
+        lat = np.array([f["geometry"]["coordinates"][1] for f in feats], float)
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        raise EvaluationError(
+            f"{path}: not a GeoJSON FeatureCollection of Points ({exc})"
+        ) from exc
+    out = {"lat": lat, "lon": lon}
+    for key in ("plant_id", "row", "height_m", "double_of"):
+        if feats and key in feats[0].get("properties", {}):
+            out[key] = np.array(
+                [f["properties"].get(key, np.nan) for f in feats], float
+            )
+    return out
+
+
+def _is_float(s) -> bool:
+    try:
+        float(s)
+        return True
+    except (TypeError, ValueError):
+        return False

@@ -1,0 +1,97 @@
+"""report.png: the plant map over the canopy's top view, and the height histogram."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from processing.atomic import atomic_path
+from processing.plants import PlantMap
+
+
+def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xy = pm.frame.to_aligned(
+        np.array([[p.x, p.y, p.z] for p in pm.plants]).reshape(-1, 3)
+    )
+    heights = np.array([p.height_m for p in pm.plants])
+    fig = plt.figure(figsize=(13, 6.5), constrained_layout=True)
+    gs = fig.add_gridspec(1, 3)
+    ax = fig.add_subplot(gs[0, :2])
+    x0, x1, y0, y1 = pm.canopy_extent
+    canopy = pm.canopy * 100 if pm.canopy is not None else np.zeros((2, 2))
+    vmax = float(np.nanpercentile(canopy, 99.5)) if np.isfinite(canopy).any() else 1.0
+    im = ax.imshow(
+        canopy,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap="viridis",
+        interpolation="nearest",
+        vmin=0,
+        vmax=vmax,
+    )
+    fig.colorbar(im, ax=ax, label="canopy height over soil (cm)", shrink=0.8)
+    for r in pm.rows:
+        ax.axhline(r.offset_m, color="white", lw=0.6, ls="--", alpha=0.7)
+        ax.text(
+            x1 - 0.02,
+            r.offset_m + 0.03,
+            f"row {r.row}: {r.plants} plants",
+            color="white",
+            fontsize=8,
+            ha="right",
+            bbox={"facecolor": "black", "alpha": 0.4, "lw": 0},
+        )
+    dbl = np.array([p.probable_double for p in pm.plants], bool)
+    if len(xy):
+        ax.scatter(
+            xy[~dbl, 0],
+            xy[~dbl, 1],
+            s=28,
+            facecolors="none",
+            edgecolors="red",
+            lw=1.2,
+            label="plant",
+        )
+        ax.scatter(
+            xy[dbl, 0],
+            xy[dbl, 1],
+            s=60,
+            marker="D",
+            facecolors="none",
+            edgecolors="orange",
+            lw=1.4,
+            label="probable double",
+        )
+    ax.set_xlabel("along the rows (m)")
+    ax.set_ylabel("across the rows (m)")
+    ax.set_title(title or f"{len(pm.plants)} plants in {len(pm.rows)} rows")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_aspect("equal")
+    hx = fig.add_subplot(gs[0, 2])
+    if len(heights):
+        hx.hist(
+            heights * 100,
+            bins=min(30, max(5, len(heights) // 4)),
+            color="seagreen",
+            edgecolor="black",
+        )
+        hx.axvline(
+            np.mean(heights) * 100,
+            color="k",
+            ls="--",
+            label=f"mean {np.mean(heights) * 100:.1f} cm",
+        )
+        hx.legend(fontsize=8)
+    hx.set_xlabel("plant height (cm)")
+    hx.set_ylabel("plants")
+    hx.set_title("height distribution")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,141 @@
+"""Each stage of the voting method on small generated data."""
+
+import numpy as np
+
+from processing.evaluate import evaluate
+from processing.localization import ground, rows, soil, stems, voting
+
+RNG = np.random.default_rng(1)
+
+
+def test_ransac_plane_finds_tilted_soil_and_points_up():
+    """A tilted soil with plants above it (and noise below): normal and sign."""
+    n_true = np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
+    e1 = np.cross(n_true, [1, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n_true, e1)
+    uv = RNG.uniform(-2, 2, (20_000, 2))
+    soil_pts = (
+        uv[:, :1] * e1 + uv[:, 1:] * e2 + RNG.normal(0, 0.003, (20_000, 1)) * n_true
+    )
+    plants = (
+        RNG.uniform(-2, 2, (6000, 1)) * e1
+        + RNG.uniform(-2, 2, (6000, 1)) * e2
+        + RNG.uniform(0.05, 0.8, (6000, 1)) * n_true
+    )
+    pl = ground.fit_ground_plane(np.vstack([soil_pts, plants]), 300, RNG)
+    assert pl.normal @ n_true > 0.999
+    assert pl.inlier_fraction > 0.7
+
+
+def test_soil_surface_follows_ridges_and_fills_gaps():
+    x, y = RNG.uniform(0, 3, 60_000), RNG.uniform(0, 3, 60_000)
+    z = 0.03 * np.cos(2 * np.pi * y / 0.76) + 0.02 * x
+    keep = ~(
+        (x > 1.1) & (x < 1.3) & (y > 0.66) & (y < 0.86)
+    )  # a patch without soil (under a plant)
+    surf = ground.fit_soil_surface(np.column_stack([x, y, z])[keep], 0.05)
+    q = np.array([[0.5, 0.76], [2.0, 0.38], [1.2, 0.76]])
+    truth = 0.03 * np.cos(2 * np.pi * q[:, 1] / 0.76) + 0.02 * q[:, 0]
+    assert np.allclose(surf.height_at(q[:, 0], q[:, 1]), truth, atol=0.01)
+
+
+def _row_points(angle, spacing, n_rows=5, per_row=4000, width=0.06):
+    k = RNG.integers(0, n_rows, n_rows * per_row)
+    along = RNG.uniform(-2, 2, len(k))
+    across = (k - 2) * spacing + RNG.normal(0, width, len(k))
+    c, s = np.cos(angle), np.sin(angle)
+    return np.column_stack([across * c - along * s, across * s + along * c]) + [
+        3.0,
+        -1.0,
+    ]
+
+
+def test_hough_finds_angle_spacing_and_offsets_in_any_units():
+    for scale in (1.0, 23.2):
+        uv = _row_points(0.7, 0.762) * scale
+        rs = rows.find_rows(uv, (0.1 * scale, 2.0 * scale))
+        assert abs(((rs.angle_rad - 0.7 + np.pi / 2) % np.pi) - np.pi / 2) < np.radians(
+            0.5
+        )
+        assert abs(rs.spacing / scale - 0.762) < 0.005
+        assert len(rs.offsets) == 5
+
+
+def test_hough_prefers_the_fundamental_not_a_harmonic():
+    """Narrow rows make strong harmonics; the spacing is still the row spacing."""
+    uv = _row_points(0.2, 0.75, width=0.01)
+    rs = rows.find_rows(uv, (0.1, 2.0))
+    assert abs(rs.spacing - 0.75) < 0.005
+
+
+def test_kmeans_soil_clusters_are_the_big_low_ones():
+    z = np.concatenate(
+        [
+            RNG.normal(0, 0.005, 80_000),
+            RNG.uniform(0.05, 0.8, 20_000),
+            RNG.normal(-0.12, 0.01, 40),
+        ]
+    )
+    hc = soil.cluster_heights(z, 9, RNG)
+    assert hc.soil[0] and not hc.soil[-1]
+    assert 0.005 <= hc.soil_top_m <= 0.06
+
+
+def _stalk(x, y, n=400, h=0.5, lean=(0.0, 0.0)):
+    z = RNG.uniform(0.02, h, n)
+    th = RNG.uniform(0, 2 * np.pi, n)
+    return np.column_stack(
+        [x + lean[0] * z + 0.01 * np.cos(th), y + lean[1] * z + 0.01 * np.sin(th), z]
+    )
+
+
+def _leaf(x, y, n=8000):
+    s = RNG.uniform(0, 1, n)
+    return np.column_stack(
+        [x + 0.25 * s, y + RNG.uniform(-0.03, 0.03, n), 0.3 + 0.05 * s]
+    )
+
+
+def test_occupancy_votes_rank_a_stalk_over_a_dense_leaf():
+    pts = np.vstack([_stalk(1.0, 1.0), _leaf(1.5, 1.0)])
+    for occ, stalk_wins in ((True, True), (False, False)):
+        g = voting.cast_votes(pts, 0.005, 0.04, 0.45, occupancy=occ)
+        best = voting.candidates(g, 0.04)[0]
+        assert (abs(best.x_m - 1.0) < 0.02) == stalk_wins
+
+
+def test_extraction_row_check_and_suppression():
+    c = [
+        voting.Candidate(1.0, 1.0, 10),
+        voting.Candidate(1.05, 1.0, 9),
+        voting.Candidate(1.3, 1.0, 8),
+        voting.Candidate(1.6, 1.2, 7),
+    ]
+    kept, supp = voting.extract(c, np.array([1.0]), 0.05, 0.09)
+    assert [(k.x_m, k.y_m) for k in kept] == [(1.0, 1.0), (1.3, 1.0)]
+    assert supp[0] == [c[1]]
+
+
+def test_stem_base_from_a_leaning_stalk():
+    """The base is where the axis meets the soil, not where the votes peak."""
+    pts = _stalk(2.0, 1.0, n=800, h=0.6, lean=(0.15, 0.05))
+    pp = stems.PlantPoints(pts)
+    s = stems.measure_stem(pp, 2.03, 1.01, 0.03, 0.35, (0.02, 0.1), True, 0.04, 0.08)
+    assert np.hypot(s.x_m - 2.0, s.y_m - 1.0) < 0.006
+    assert abs(s.height_m - 0.6) < 0.02 or s.height_m <= 0.6
+
+
+def test_supported_top_ignores_a_floating_outlier():
+    z = np.concatenate([RNG.uniform(0, 0.5, 500), [1.4]])
+    assert abs(stems.supported_top(z) - 0.5) < 0.01
+
+
+def test_evaluate_counts_a_double_once_and_matches_one_to_one():
+    truth = np.array([[0.0, 0], [0.04, 0], [0.5, 0], [1.0, 0]])
+    ids, dbl = np.arange(4), np.array([-1, 0, -1, -1])
+    det = np.array([[0.01, 0], [0.03, 0.0], [0.52, 0.01], [3.0, 0]])
+    sc = evaluate(det, None, truth, None, ids, dbl, gate=0.09)
+    assert sc.expected == 3 and sc.matched == 2 and sc.detections == 4
+    assert sc.found == round(2 / 3, 4) and sc.precision == 0.5
+    assert abs(sc.stem_error_mean_cm - (1 + np.hypot(2, 1)) / 2) < 1e-2

@@ -1,0 +1,156 @@
+"""The whole voting method on small generated fields, and the locate stage's files."""
+
+import json
+
+import numpy as np
+import pytest
+
+from processing import locate as locate_stage
+from processing.cloud import PointCloud
+from processing.errors import LocateError
+from processing.evaluate import evaluate
+from processing.localization.config import PRESETS, LocateConfig
+from processing.localization.voting_method import locate
+
+
+def _score(fld, sc, pm):
+    s = fld.spec
+    t = sc.truth
+    return evaluate(
+        np.array([[p.x, p.y] for p in pm.plants]),
+        np.array([p.height_m for p in pm.plants]),
+        np.array([[r["x"], r["y"]] for r in t]),
+        np.array([r["height_m"] for r in t]),
+        np.array([r["plant_id"] for r in t]),
+        np.array([r["double_of"] for r in t]),
+        s.seed_spacing_m / 2 * s.units_per_m,
+        s.units_per_m,
+    )
+
+
+def _cfg(spec, **kw):
+    return LocateConfig(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
+        **kw,
+    )
+
+
+def test_dimensionless_cloud1_finds_scale_rows_and_plants(cloud1_small):
+    fld, sc = cloud1_small
+    pm = locate(PointCloud(sc.xyz, sc.rgb), _cfg(fld.spec))
+    assert abs(pm.frame.units_per_m / fld.spec.units_per_m - 1) < 0.01
+    assert len(pm.rows) == 5
+    s = _score(fld, sc, pm)
+    assert s.found >= 0.95 and s.precision >= 0.85
+    assert s.stem_error_mean_cm <= 2.0 and s.height_mae_cm <= 3.0
+
+
+def test_metric_tof_cloud_with_given_units(tof_small):
+    fld, sc = tof_small
+    pm = locate(PointCloud(sc.xyz, sc.rgb), _cfg(fld.spec, units="m"))
+    s = _score(fld, sc, pm)
+    assert s.found >= 0.95 and s.precision >= 0.9 and s.stem_error_mean_cm <= 1.5
+
+
+def test_ours_beats_the_paper_rules_on_position(cloud1_small):
+    """Fitted stem bases over cell centres, local soil over one plane."""
+    fld, sc = cloud1_small
+    ours = _score(fld, sc, locate(PointCloud(sc.xyz), _cfg(fld.spec)))
+    paper = _score(
+        fld,
+        sc,
+        locate(
+            PointCloud(sc.xyz),
+            PRESETS["paper"].with_(
+                **vars(_cfg(fld.spec))
+                | {
+                    "local_ground": False,
+                    "occupancy_votes": False,
+                    "refine_positions": False,
+                    "adaptive_row_tolerance": False,
+                    "validate_stems": False,
+                }
+            ),
+        ),
+    )
+    assert ours.stem_error_mean_cm < paper.stem_error_mean_cm
+    assert ours.f1 >= paper.f1 - 0.02
+
+
+def test_rotation_and_translation_do_not_change_the_result(cloud1_small):
+    fld, sc = cloud1_small
+    a = locate(PointCloud(sc.xyz), _cfg(fld.spec))
+    r = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    moved = sc.xyz @ r.T + [100.0, -50.0, 3.0]
+    b = locate(PointCloud(moved), _cfg(fld.spec))
+    pa = np.array([[p.x, p.y, p.z] for p in a.plants]) @ r.T + [100.0, -50.0, 3.0]
+    pb = np.array([[p.x, p.y, p.z] for p in b.plants])
+    assert abs(len(pa) - len(pb)) <= 2
+    d = np.min(np.linalg.norm(pa[:, None, :2] - pb[None, :, :2], axis=2), axis=1)
+    assert np.median(d) / fld.spec.units_per_m < 0.005
+
+
+def test_bare_soil_is_a_clear_error():
+    rng = np.random.default_rng(0)
+    xyz = np.column_stack(
+        [
+            rng.uniform(0, 4, 50_000),
+            rng.uniform(0, 4, 50_000),
+            rng.normal(0, 0.004, 50_000),
+        ]
+    )
+    with pytest.raises(LocateError, match="bare ground|no crop rows"):
+        locate(PointCloud(xyz), LocateConfig())
+
+
+def test_random_cloud_has_no_rows():
+    rng = np.random.default_rng(0)
+    soil_pts = np.column_stack(
+        [
+            rng.uniform(0, 4, 40_000),
+            rng.uniform(0, 4, 40_000),
+            rng.normal(0, 0.004, 40_000),
+        ]
+    )
+    blobs = np.column_stack(
+        [
+            rng.uniform(0, 4, 20_000),
+            rng.uniform(0, 4, 20_000),
+            rng.uniform(0.05, 0.6, 20_000),
+        ]
+    )
+    with pytest.raises(LocateError, match="no crop rows|no plant"):
+        locate(PointCloud(np.vstack([soil_pts, blobs])), LocateConfig())
+
+
+def test_too_few_points():
+    with pytest.raises(LocateError, match="only 10 points"):
+        locate(PointCloud(np.zeros((10, 3))), LocateConfig())
+
+
+def test_stage_writes_the_plant_map(tmp_path, tof_small):
+    """plants.csv in the cloud's frame with lat/lon, GeoJSON, summary, picture."""
+    from sitl.field_io import write_field
+
+    fld, sc = tof_small
+    write_field(tmp_path / "f", fld, sc)
+    out = locate_stage.main(
+        _cfg(fld.spec), tmp_path / "f" / "cloud.ply", tmp_path / "map"
+    )
+    assert set(out) == {"plants_csv", "plants_geojson", "summary", "report"}
+    header = out["plants_csv"].read_text().splitlines()[0]
+    assert header == "plant_id,row,x,y,z,height_m,score,lat,lon"
+    gj = json.loads(out["plants_geojson"].read_text())
+    lon, lat = gj["features"][0]["geometry"]["coordinates"]
+    assert abs(lat - 38.9412) < 0.001 and abs(lon + 92.319) < 0.001
+    s = json.loads(out["summary"].read_text())
+    assert s["rows"]["count"] == 5 and abs(s["units_per_m"] - 1) < 0.01
+    assert 0 <= s["rows"]["azimuth_deg"] < 180
+    assert (
+        abs(s["rows"]["azimuth_deg"] - (90 - np.degrees(fld.spec.rotation_rad))) < 1.0
+    )
+    assert s["stand_density_plants_per_ha"] > 50_000
+    assert out["report"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list((tmp_path / "map").glob(".*"))  # no temporary files left
