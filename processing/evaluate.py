@@ -39,7 +39,7 @@ def _groups(double_of: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """Group index per truth plant: a plant and its twins share one group."""
     pos = {int(i): k for k, i in enumerate(ids)}
     root = np.arange(len(ids))
-    for k, d in enumerate(double_of):
+    for k in range(len(double_of)):
         j = k
         seen = 0
         while int(double_of[j]) >= 0 and int(double_of[j]) in pos and seen < len(ids):

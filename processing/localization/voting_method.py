@@ -128,8 +128,11 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         g = int(np.argmax(clusters.counts))
         soil_pts = clusters.soil[labels] & (labels >= g)
         if cfg.local_ground:
+            idx = np.flatnonzero(soil_pts)
+            if len(idx) > 600_000:  # ~50 points per soil cell are plenty
+                idx = idx[:: len(idx) // 600_000 + 1]
             surf = ground.fit_soil_surface(
-                al[soil_pts], cell_m=max(0.03, cfg.row_spacing_m / 16)
+                al[idx], cell_m=max(0.03, cfg.row_spacing_m / 16)
             )
             al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
             band = max(4 * surf.sigma_m, 0.01)
