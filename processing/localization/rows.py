@@ -122,10 +122,10 @@ def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | No
     counts = near.sum(axis=0).astype(float)
     if counts.max() <= 0:
         return None
-    keep = counts >= 0.2 * np.median(
-        np.sort(counts)[-max(2, int(np.sum(counts > 0.2 * counts.max()))) :]
-    )
-    keep &= counts >= 0.1 * counts.max()
+    # a row carries crop comparable to the typical row: weeds along the plot's edge
+    # or between rows make weaker lines, which are not rows
+    typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
+    keep = counts >= 0.35 * typical
     offsets, weights = [], []
     for j in np.flatnonzero(keep):
         dj = d[near[:, j], j]

@@ -20,8 +20,8 @@ class Stem:
     lean_xy: tuple[float, float]  # axis drift per metre of height
     height_m: float
     base_points: int  # points near the soil along the axis (stem evidence)
-    base_at_vote: int  # the same, on the voted location's vertical
     axis_points: int
+    continuity: float  # share of height levels, soil to its top, with stalk points
 
 
 class PlantPoints:
@@ -71,7 +71,10 @@ def supported_top(z: np.ndarray, window_m: float = 0.02, min_points: int = 4) ->
     zs = np.sort(z)
     below = np.arange(len(zs)) - np.searchsorted(zs, zs - window_m) + 1
     ok = np.flatnonzero(below >= min(min_points, len(zs)))
-    return float(zs[ok[-1]]) if len(ok) else float(zs[-1])
+    if not len(ok):
+        return float(zs[-1])
+    # the top of a noisy surface: a few points below the highest supported one
+    return float(zs[max(ok[-1] - 3, 0)])
 
 
 def measure_stem(
@@ -95,12 +98,31 @@ def measure_stem(
     else:
         ax, ay, bx, by, n_axis = x, y, 0.0, 0.0, 0
     if len(p) == 0:
-        return Stem(x, y, (0.0, 0.0), 0.0, 0, 0, 0)
+        return Stem(x, y, (0.0, 0.0), 0.0, 0, 0, 0.0)
     d = np.hypot(p[:, 0] - (ax + bx * p[:, 2]), p[:, 1] - (ay + by * p[:, 2]))
     lo, hi = base_band_m
     low = (p[:, 2] > lo) & (p[:, 2] < hi)
     base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
-    d0 = np.hypot(p[:, 0] - x, p[:, 1] - y)
-    base0 = int(np.count_nonzero((d0 < max(stalk_diameter_m / 2, 0.015)) & low))
-    col = p[d < height_radius_m, 2]
-    return Stem(ax, ay, (bx, by), supported_top(col), base, base0, n_axis)
+    col = p[
+        d < height_radius_m * (1 + p[:, 2] / max(z_cap_m, 1e-3) * 0.5), 2
+    ]  # a cone: the lean is uncertain
+    top = supported_top(col)
+    return Stem(
+        ax,
+        ay,
+        (bx, by),
+        top,
+        base,
+        n_axis,
+        _continuity(p[d < max(stalk_diameter_m, 0.02), 2], lo, min(top, z_cap_m)),
+    )
+
+
+def _continuity(z: np.ndarray, lo: float, hi: float, level_m: float = 0.015) -> float:
+    """A stalk stands continuously from the soil up; a leaf crosses a few levels.
+    The share of height levels (16, or fewer of 1.5 cm on a small plant) with points."""
+    if hi <= lo:
+        return 0.0
+    levels = int(np.clip((hi - lo) / level_m, 2, 16))
+    idx = ((z[(z > lo) & (z < hi)] - lo) / (hi - lo) * levels).astype(int)
+    return len(np.unique(idx)) / levels

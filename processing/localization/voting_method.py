@@ -15,7 +15,7 @@ import numpy as np
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
-from processing.localization import ground, rows, soil, stems, voting
+from processing.localization import ground, rows, soil, stems, validate, voting
 from processing.localization.config import UNITS_PER_M, LocateConfig
 from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
 
@@ -126,7 +126,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         clusters = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
         labels = clusters.assign(al[:, 2])
         g = int(np.argmax(clusters.counts))
-        soil_pts = clusters.soil[labels] & (labels >= g)
+        soil_pts = clusters.surface[labels]
         if cfg.local_ground:
             idx = np.flatnonzero(soil_pts)
             if len(idx) > 600_000:  # ~50 points per soil cell are plenty
@@ -161,6 +161,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         kept, supp = voting.extract(cands, row_y, tol, half)
         if cfg.adaptive_row_tolerance and len(kept) >= 8:
             # widen the paper's 5 cm to what this field's strong plants need
+            # widen the paper's 5 cm to what this field's strong plants need
             strong = [c for c in kept if c.votes >= np.median([k.votes for k in kept])]
             res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
             tol = float(
@@ -189,25 +190,22 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         ]
         votes = np.array([c.votes for c in kept])
         med = float(np.median(votes))
-        ok = np.ones(len(kept), dtype=bool)
+        ok, reasons = np.ones(len(kept), dtype=bool), {}
         if cfg.validate_stems:
-            base = np.array([m.base_points for m in measured])
-            # a plant has stem evidence on the soil, or votes no leaf can gather
-            ref = float(np.percentile(votes, 90))
-            has_base = base >= max(3.0, 0.1 * float(np.median(base)))
-            ok = (votes >= 0.2 * ref) & (has_base | (votes >= 0.6 * ref))
-            ok &= ~_dominated(
-                np.array([[m.x_m, m.y_m] for m in measured]),
-                votes,
-                0.75 * cfg.seed_spacing_m,
+            ok, reasons = validate.validate_stems(
+                measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m
             )
+        xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
+        ok, twin = validate.merge_close(xy_stem, votes, ok, half)
+        reasons["merged_into_double"] = int(twin.sum())
         doubles = [
-            any(
+            twin[i]
+            or any(
                 np.hypot(s.x_m - c.x_m, s.y_m - c.y_m) > 1.3 * cfg.stalk_diameter_m
                 and s.votes >= 0.6 * c.votes
                 for s in sp
             )
-            for c, sp in zip(kept, supp)
+            for i, (c, sp) in enumerate(zip(kept, supp))
         ]
 
     with timer.stage("output"):
@@ -263,7 +261,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         "vote_height_cap_m": round(z_cap, 4),
         "canopy_height_p95_m": round(canopy_h, 4),
         "candidates": len(cands),
-        "rejected_without_stem": int((~ok).sum()),
+        "rejected": reasons,
         "height_m": _describe(heights),
         "timings_s": timer.timings,
     }
@@ -279,16 +277,6 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         canopy=canopy,
         canopy_extent=extent,
     )
-
-
-def _dominated(
-    xy: np.ndarray, votes: np.ndarray, radius_m: float, ratio: float = 0.65
-) -> np.ndarray:
-    """A leaf-overlap maximum: a weak peak closer to a much stronger plant than a
-    planter puts seeds (beyond the paper's half-spacing suppression)."""
-    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-    stronger = votes[None, :] * ratio > votes[:, None]
-    return np.any((d < radius_m) & stronger, axis=1)
 
 
 def _describe(v: np.ndarray) -> dict:

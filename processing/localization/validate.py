@@ -1,0 +1,84 @@
+"""Telling stalks from leaf-overlap maxima, beyond the paper's extraction rules.
+
+Every threshold is relative to the field's own strong plants, so a field of small
+plants is judged against small plants.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from processing.localization.stems import Stem
+
+
+def validate_stems(
+    stems: list[Stem],
+    votes: np.ndarray,
+    row_y_m: np.ndarray,
+    seed_spacing_m: float,
+    row_tolerance_m: float,
+) -> tuple[np.ndarray, dict[str, int]]:
+    """Which detections are plants, and why the others were rejected."""
+    n = len(stems)
+    if n == 0:
+        return np.zeros(0, bool), {}
+    ref = float(np.percentile(votes, 90))
+    strong = votes >= np.median(votes)
+    base = np.array([s.base_points for s in stems])
+    cont = np.array([s.continuity for s in stems])
+    xy = np.array([[s.x_m, s.y_m] for s in stems])
+    lat = np.min(np.abs(xy[:, 1:2] - row_y_m[None, :]), axis=1)
+    sigma = 1.4826 * float(np.median(lat[strong]))
+    rules = {
+        # too few votes to be any plant of this field
+        "weak": votes < 0.2 * ref,
+        # no stem points near the soil, and votes a leaf could gather
+        # (judged only where this field's plants do show their stem bases)
+        "no_stem": (np.median(base) >= 10)
+        & (base < 0.1 * float(np.median(base)))
+        & (votes < 0.6 * ref),
+        # a stalk stands continuously from the soil to its top; a leaf does not
+        "broken": cont < 0.6 * float(np.median(cont[strong])),
+        # the row check on the fitted stem bases, which sit on the row line far more
+        # tightly than vote peaks
+        "off_row": lat > max(row_tolerance_m, 4 * sigma),
+        # a weak peak closer to a much stronger plant than a planter puts seeds
+        "leaf_of_neighbour": dominated(xy, votes, 0.75 * seed_spacing_m),
+    }
+    ok = np.ones(n, dtype=bool)
+    reasons = {}
+    for name, bad in rules.items():
+        reasons[name] = int((ok & bad).sum())
+        ok &= ~bad
+    return ok, reasons
+
+
+def dominated(
+    xy: np.ndarray, votes: np.ndarray, radius_m: float, ratio: float = 0.65
+) -> np.ndarray:
+    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    stronger = votes[None, :] * ratio > votes[:, None]
+    return np.any((d < radius_m) & stronger, axis=1)
+
+
+def merge_close(
+    xy: np.ndarray, votes: np.ndarray, ok: np.ndarray, radius_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Suppression again, on the fitted stem bases: strongest first, drop a plant
+    within ``radius_m`` of a kept one (one double seeding, reported once); the kept
+    one is a probable double when the dropped one had at least 40 % of its votes."""
+    ok = ok.copy()
+    twin = np.zeros(len(ok), dtype=bool)
+    kept: list[int] = []
+    for i in np.argsort(-votes, kind="stable"):
+        if not ok[i]:
+            continue
+        if kept:
+            d = np.hypot(xy[kept, 0] - xy[i, 0], xy[kept, 1] - xy[i, 1])
+            j = int(np.argmin(d))
+            if d[j] < radius_m:
+                ok[i] = False
+                twin[kept[j]] |= votes[i] >= 0.4 * votes[kept[j]]
+                continue
+        kept.append(i)
+    return ok, twin
