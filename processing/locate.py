@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from processing import georef, plantmap_io, report
+from processing import plantmap_io, report
 from processing.atomic import write_text
 from processing.cloud import GeoReference
 from processing.cloud_io import read_cloud
@@ -29,6 +29,8 @@ def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:
     """Attach lat/lon to each plant and the rows' compass bearing."""
     if not pm.plants:
         return pm
+    from processing import georef  # pyproj: only for georeferenced clouds
+
     xyz = np.array([[p.x, p.y, p.z] for p in pm.plants])
     ll = georef.to_lat_lon(xyz, ref)
     plants = tuple(

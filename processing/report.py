@@ -92,6 +92,6 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     hx.set_ylabel("plants")
     hx.set_title("height distribution")
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
     return Path(path)

@@ -12,6 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 
 N_BINS = 4096
+MIN_PERIODS = 2.5  # a comb needs three rows; its outline's leakage has fewer periods
+
+
+def _extent(r: np.ndarray) -> float:
+    lo, hi = np.percentile(r, [1, 99])
+    return max(float(hi - lo), 1e-12)
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,8 @@ def _band_power(
         p = np.abs(np.fft.rfft(h - h.mean(), n=pad)) ** 2 / max(h.sum(), 1) ** 2 * env
         # a comb of narrow rows has a harmonic at 2f too; the plot's outline does not
         score = p[idx] + p[np.minimum(2 * idx, len(p) - 1)]
+        # and rows repeat at least MIN_PERIODS times across the crop at this angle
+        score = np.where(freqs[idx] >= MIN_PERIODS / _extent(r), score, 0.0)
         k = int(np.argmax(score))
         out.append((score[k], freqs[idx[k]]))
     return np.array(out)
@@ -72,7 +80,20 @@ def _dft_power(centres: np.ndarray, hist: np.ndarray, total: float, freqs: np.nd
     return np.abs(z) ** 2 / total**2, z
 
 
-def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | None:
+def _peak_near(freqs: np.ndarray, p: np.ndarray, f: float, tol: float = 0.03):
+    """(power, frequency) of the strongest sample within ``tol`` of ``f``."""
+    win = np.flatnonzero(np.abs(freqs - f) <= tol * f)
+    if not len(win):
+        return 0.0, f
+    j = win[int(np.argmax(p[win]))]
+    return float(p[j]), float(freqs[j])
+
+
+def find_rows(
+    uv: np.ndarray,
+    spacing_range: tuple[float, float],
+    uv_count: np.ndarray | None = None,
+) -> RowSet | None:
     """Find evenly spaced parallel rows in crop points ``uv`` (plane coordinates).
 
     spacing_range bounds the row spacing in cloud units. Returns None when the points
@@ -96,16 +117,18 @@ def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | No
     hd = hist - hist.mean()
     # pitch: the strongest peak may be a harmonic of the rows' frequency, never a
     # sub-harmonic; take its lowest sub-multiple that is still strong
-    freqs = np.linspace(f_lo, f_hi, 1500)
+    f_lo = max(f_lo, MIN_PERIODS / _extent(r))
+    freqs = np.linspace(f_lo, f_hi, 600)
     p, _ = _dft_power(centres, hd, hist.sum(), freqs)
     p *= _envelope_weight(freqs, f_lo)
     f0 = freqs[int(np.argmax(p))]
-    for k in (4, 3, 2):
-        if f0 / k < f_lo:
+    for k in (4, 3, 2):  # harmonic sieve: f0/k is the rows' frequency only if every
+        g = f0 / k  # multiple of it up to f0 is strong too (the plot's outline is not)
+        if g < f_lo:
             continue
-        win = np.abs(freqs - f0 / k) <= 0.03 * f0 / k
-        if win.any() and p[win].max() >= 0.45 * p.max():
-            f0 = freqs[win][int(np.argmax(p[win]))]
+        peaks = [_peak_near(freqs, p, m * g) for m in range(1, k)]
+        if all(v >= 0.45 * p.max() for v, _ in peaks):
+            f0 = peaks[0][1]
             break
     local = np.linspace(f0 * 0.97, f0 * 1.03, 301)
     pl, z = _dft_power(centres, hd, hist.sum(), local)
@@ -116,7 +139,11 @@ def find_rows(uv: np.ndarray, spacing_range: tuple[float, float]) -> RowSet | No
     phase = -np.angle(z[k]) / (2 * np.pi)  # rows at r = (phase + m) * spacing
     m = np.arange(np.floor(r.min() / spacing) - 1, np.ceil(r.max() / spacing) + 2)
     lines = (phase + m) * spacing
-    # keep lines with real crop along them; refine each one's offset
+    # keep lines with real crop along them (judged on all the crop, when the comb
+    # was found on a part of it); refine each one's offset
+    if uv_count is not None:
+        uc = uv_count - centre
+        r = uc[:, 0] * np.cos(angle) + uc[:, 1] * np.sin(angle)
     d = r[:, None] - lines[None, :]
     near = np.abs(d) < spacing / 4
     counts = near.sum(axis=0).astype(float)

@@ -62,16 +62,16 @@ def soil_clusters(
 
 
 def cluster_heights(
-    z: np.ndarray, k: int, rng: np.random.Generator, sample: int = 100_000
-) -> HeightClusters:
-    """Cluster heights into k groups (the paper's K-means, Step 4) and name the soil."""
+    z: np.ndarray, k: int, rng: np.random.Generator, sample: int = 50_000
+) -> tuple[HeightClusters, np.ndarray]:
+    """Cluster heights into k groups (the paper's K-means, Step 4) and name the soil.
+    Returns the clusters and each point's cluster."""
     sub = z[rng.integers(0, len(z), sample)] if len(z) > sample else z
     init = np.quantile(sub, (np.arange(k) + 0.5) / k)
     centres, _ = kmeans(sub[:, None].astype(float), init[:, None], thresh=1e-6)
     means = np.sort(centres[:, 0])
     empty = np.zeros(len(means), bool)
-    counts = np.bincount(
-        HeightClusters(means, empty, empty, empty).assign(z), minlength=len(means)
-    )
+    labels = HeightClusters(means, empty, empty, empty).assign(z)
+    counts = np.bincount(labels, minlength=len(means))
     soil, surface = soil_clusters(means, counts)
-    return HeightClusters(means, counts, soil, surface)
+    return HeightClusters(means, counts, soil, surface), labels

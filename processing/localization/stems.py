@@ -63,12 +63,23 @@ def _fit_axis(
     return ax, ay, bx, by, len(sel)
 
 
+def _drop_floating(zs: np.ndarray, gap_m: float) -> np.ndarray:
+    """Drop small clusters above a wide gap (floating blobs over a plant)."""
+    while len(zs) > 10:
+        gaps = np.diff(zs)
+        big = np.flatnonzero(gaps > gap_m)
+        if not len(big) or len(zs) - (big[-1] + 1) > max(10, 0.05 * len(zs)):
+            break
+        zs = zs[: big[-1] + 1]
+    return zs
+
+
 def supported_top(z: np.ndarray, window_m: float = 0.02, min_points: int = 4) -> float:
     """The highest height with ``min_points`` points within ``window_m`` below it:
     a floating outlier above a plant does not count as its top."""
     if len(z) == 0:
         return 0.0
-    zs = np.sort(z)
+    zs = _drop_floating(np.sort(z), max(0.06, 0.1 * float(np.ptp(z))))
     below = np.arange(len(zs)) - np.searchsorted(zs, zs - window_m) + 1
     ok = np.flatnonzero(below >= min(min_points, len(zs)))
     if not len(ok):
@@ -87,6 +98,7 @@ def measure_stem(
     refine: bool,
     height_radius_m: float,
     search_m: float,
+    canopy_m: float = 1.0,
 ) -> Stem:
     """Measure one plant near the voted location (x, y)."""
     p = pp.near(x, y, search_m)
@@ -103,10 +115,16 @@ def measure_stem(
     lo, hi = base_band_m
     low = (p[:, 2] > lo) & (p[:, 2] < hi)
     base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
-    col = p[
-        d < height_radius_m * (1 + p[:, 2] / max(z_cap_m, 1e-3) * 0.5), 2
-    ]  # a cone: the lean is uncertain
-    top = supported_top(col)
+    top = _track_top(
+        pp.near(ax, ay, search_m + 0.25 * canopy_m),
+        ax,
+        ay,
+        bx,
+        by,
+        z_cap_m,
+        height_radius_m,
+        canopy_m,
+    )
     return Stem(
         ax,
         ay,
@@ -116,6 +134,58 @@ def measure_stem(
         n_axis,
         _continuity(p[d < max(stalk_diameter_m, 0.02), 2], lo, min(top, z_cap_m)),
     )
+
+
+def _track_top(
+    p: np.ndarray,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    z_cap: float,
+    radius: float,
+    canopy_m: float,
+) -> float:
+    """Follow the stalk up from the soil, slice by slice, re-centring on its points
+    (a lean that bends is followed), until the plant ends; its supported top.
+
+    Points off the track (a neighbour's leaves, floating outliers) are never seen.
+    """
+    if len(p) == 0:
+        return 0.0
+    dz = max(0.01, canopy_m / 40)
+    order = np.argsort(p[:, 2])
+    p = p[order]
+    edges = np.searchsorted(p[:, 2], np.arange(0.0, p[-1, 2] + 2 * dz, dz))
+    cx, cy, vx, vy = ax, ay, bx, by
+    gap_allowed = max(3, int(np.ceil(0.12 / dz)))
+    empty, taken = 0, []
+    for k in range(len(edges) - 1):
+        z = (k + 0.5) * dz
+        sl = p[edges[k] : edges[k + 1]]
+        px, py = ax + bx * z, ay + by * z  # the fitted axis
+        if z > z_cap:  # above the fit: follow the points
+            px, py = cx + vx * dz, cy + vy * dz
+        m = (
+            np.hypot(sl[:, 0] - px, sl[:, 1] - py) < radius
+            if len(sl)
+            else np.zeros(0, bool)
+        )
+        if not m.any():
+            empty += 1
+            if empty > gap_allowed:
+                break
+            cx, cy = px, py
+            continue
+        empty = 0
+        taken.append(sl[m, 2])
+        if z > z_cap:
+            nx, ny = float(np.median(sl[m, 0])), float(np.median(sl[m, 1]))
+            nx, ny = 0.5 * (nx + px), 0.5 * (ny + py)  # damped: leaves pull a little
+            cx, cy = nx, ny
+        else:
+            cx, cy = px, py
+    return supported_top(np.concatenate(taken)) if taken else 0.0
 
 
 def _continuity(z: np.ndarray, lo: float, hi: float, level_m: float = 0.015) -> float:

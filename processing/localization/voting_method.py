@@ -77,7 +77,16 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
                     f"the cloud spans {span:.3g} {cfg.units}, less than two rows at "
                     f"{cfg.row_spacing_m} m: check --units or --row-spacing"
                 )
+        # rows may show best low down, where stalks stand apart and a closed canopy
+        # does not fill the space between rows: try both, keep the clearer comb
         rs = rows.find_rows(uv, s_range)
+        low = h[keep] < np.percentile(h[keep], 50)
+        if low.sum() > 1000:
+            rs_low = rows.find_rows(uv[low], s_range, uv_count=uv)
+            if rs is None or (
+                rs_low is not None and rs_low.hough_contrast > rs.hough_contrast
+            ):
+                rs = rs_low
         if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < 0.06:
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"
@@ -123,8 +132,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         row_y = np.sort(rs.offsets / upm - lo[1])
 
     with timer.stage("soil"):
-        clusters = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
-        labels = clusters.assign(al[:, 2])
+        clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
         g = int(np.argmax(clusters.counts))
         soil_pts = clusters.surface[labels]
         if cfg.local_ground:
@@ -185,6 +193,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
                 cfg.refine_positions,
                 max(0.04, cfg.stalk_diameter_m),
                 0.8 * half,
+                canopy_h,
             )
             for c in kept
         ]

@@ -77,7 +77,8 @@ def test_kmeans_soil_clusters_are_the_big_low_ones():
             RNG.normal(-0.12, 0.01, 40),
         ]
     )
-    hc = soil.cluster_heights(z, 9, RNG)
+    hc, labels = soil.cluster_heights(z, 9, RNG)
+    assert len(labels) == len(z) and labels.max() < 9
     assert hc.soil[0] and not hc.soil[-1]
     assert 0.005 <= hc.soil_top_m <= 0.06
 
