@@ -11,16 +11,15 @@ from processing.plants import PlantMap
 
 
 def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     xy = pm.frame.to_aligned(
         np.array([[p.x, p.y, p.z] for p in pm.plants]).reshape(-1, 3)
     )
     heights = np.array([p.height_m for p in pm.plants])
-    fig = plt.figure(figsize=(13, 6.5), constrained_layout=True)
+    fig = Figure(figsize=(13, 6.5), constrained_layout=True)
+    FigureCanvasAgg(fig)
     gs = fig.add_gridspec(1, 3)
     ax = fig.add_subplot(gs[0, :2])
     x0, x1, y0, y1 = pm.canopy_extent
@@ -93,5 +92,4 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     hx.set_title("height distribution")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
     return Path(path)

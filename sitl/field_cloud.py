@@ -145,15 +145,19 @@ def _sample_plant(p: Plant, n: int, fld: Field, rng) -> tuple[np.ndarray, np.nda
 def _sample_soil(fld: Field, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     spec = fld.spec
     x0, x1, y0, y1 = fld.extent_m
-    m = int(n * 2.2)
-    x, y = rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)
-    # canopy occludes the soil along the rows
-    dy = np.min(np.abs(np.asarray(fld.row_y_m)[:, None] - y[None, :]), axis=0)
+    xs, ys = [], []
     canopy = np.clip(np.mean(spec.height_m) / 0.8, 0.2, 1.0)
-    keep = rng.random(m) > 0.6 * canopy * np.exp(-((dy / 0.18) ** 2))
+    while sum(len(a) for a in xs) < n:
+        m = int((n - sum(len(a) for a in xs)) * 1.8) + 100
+        x, y = rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)
+        # canopy occludes the soil along the rows; the hole holds few points
+        dy = np.min(np.abs(np.asarray(fld.row_y_m)[:, None] - y[None, :]), axis=0)
+        keep = rng.random(m) > 0.6 * canopy * np.exp(-((dy / 0.18) ** 2))
+        keep &= ~fld.ground.in_hole(x, y) | (rng.random(m) < 0.3)
+        xs.append(x[keep])
+        ys.append(y[keep])
+    x, y = np.concatenate(xs)[:n], np.concatenate(ys)[:n]
     hole = fld.ground.in_hole(x, y)
-    keep &= ~hole | (rng.random(m) < 0.3)
-    x, y, hole = x[keep][:n], y[keep][:n], hole[keep][:n]
     z = fld.ground.height(x, y) + rng.normal(0, spec.noise_m * 0.8, x.size)
     z[hole] -= rng.uniform(0.04, 0.2, hole.sum())  # mismatched points, a 'hole'
     rgb = _shade(SOIL_RGB, x.size, rng, 0.18)
@@ -202,7 +206,7 @@ def _sample_outliers(fld: Field, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
         ]
         blobs.append(c + rng.normal(0, 0.02, (int(rng.integers(50, 300)), 3)))
     if blobs:
-        xyz = np.concatenate([xyz, *blobs])
+        xyz = np.concatenate([*blobs, xyz])[: max(n, 0)]
     rgb = np.repeat(rng.uniform(90, 230, (len(xyz), 1)), 3, axis=1) + rng.normal(
         0, 10, (len(xyz), 3)
     )
@@ -214,7 +218,7 @@ def sample_cloud(fld: Field) -> SampledCloud:
     spec = fld.spec
     rng = np.random.default_rng(spec.seed + 1)
     n_out = int(spec.n_points * spec.outlier_fraction)
-    n_soil = int(spec.n_points * spec.soil_fraction)
+    n_soil = int(spec.n_points * spec.soil_fraction)  # the plants' share is the rest
     weeds_xyz, weeds_rgb = _sample_weeds(fld, rng)
     n_plants = max(spec.n_points - n_soil - n_out - len(weeds_xyz), 0)
     area = np.array([p.height_m**2 for p in fld.plants])
@@ -227,8 +231,10 @@ def sample_cloud(fld: Field) -> SampledCloud:
     if len(weeds_xyz):
         xyz_parts.append(weeds_xyz + rng.normal(0, spec.noise_m, weeds_xyz.shape))
         rgb_parts.append(weeds_rgb)
-    for sampler in (_sample_soil, _sample_outliers):
-        xyz, rgb = sampler(fld, n_soil if sampler is _sample_soil else n_out, rng)
+    # the soil makes up the rest, so the cloud has the points asked for
+    n_soil = max(spec.n_points - n_out - sum(len(x) for x in xyz_parts), 0)
+    for sampler, n in ((_sample_soil, n_soil), (_sample_outliers, n_out)):
+        xyz, rgb = sampler(fld, n, rng)
         xyz_parts.append(xyz)
         rgb_parts.append(rgb)
     xyz = np.concatenate(xyz_parts)

@@ -80,9 +80,7 @@ class SoilSurface:
     sigma_m: float  # spread of soil points about the surface
 
     def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        fx = (
-            np.asarray(x) - self.x0
-        ) / self.cell_m - 0.5  # grid values sit at cell centres
+        fx = (np.asarray(x) - self.x0) / self.cell_m - 0.5  # values sit at cell centres
         fy = (np.asarray(y) - self.y0) / self.cell_m - 0.5
         return ndimage.map_coordinates(self.grid, [fy, fx], order=1, mode="nearest")
 

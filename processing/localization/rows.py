@@ -54,7 +54,7 @@ def _band_power(
 ):
     """Per angle: the strongest periodicity (power, frequency) in the allowed band."""
     width = span / N_BINS
-    pad = 4 * N_BINS
+    pad = 2 * N_BINS
     freqs = np.fft.rfftfreq(pad, d=width)
     band = (freqs >= f_lo) & (freqs <= f_hi)
     env = _envelope_weight(freqs, f_lo)

@@ -32,7 +32,8 @@ class PlantPoints:
         self.tree = cKDTree(xyz[:, :2], balanced_tree=False, compact_nodes=False)
 
     def near(self, x: float, y: float, r: float) -> np.ndarray:
-        return self.xyz[self.tree.query_ball_point((x, y), r)]
+        idx = self.tree.query_ball_point((x, y), r, return_sorted=False)
+        return self.xyz[np.asarray(idx, dtype=np.intp)]
 
 
 def _fit_axis(
@@ -88,6 +89,10 @@ def supported_top(z: np.ndarray, window_m: float = 0.02, min_points: int = 4) ->
     return float(zs[max(ok[-1] - 3, 0)])
 
 
+def unmeasured(x: float, y: float) -> Stem:
+    return Stem(x, y, (0.0, 0.0), 0.0, 0, 0, 0.0)
+
+
 def measure_stem(
     pp: PlantPoints,
     x: float,
@@ -101,7 +106,8 @@ def measure_stem(
     canopy_m: float = 1.0,
 ) -> Stem:
     """Measure one plant near the voted location (x, y)."""
-    p = pp.near(x, y, search_m)
+    wide = pp.near(x, y, search_m + 0.25 * canopy_m)  # the top of a leaning plant too
+    p = wide[np.hypot(wide[:, 0] - x, wide[:, 1] - y) < search_m]
     if refine and len(p):
         r0 = max(1.2 * stalk_diameter_m, 0.03)
         ax, ay, bx, by, n_axis = _fit_axis(p, x, y, z_cap_m, (r0 * 1.6, r0, 0.7 * r0))
@@ -116,7 +122,7 @@ def measure_stem(
     low = (p[:, 2] > lo) & (p[:, 2] < hi)
     base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
     top = _track_top(
-        pp.near(ax, ay, search_m + 0.25 * canopy_m),
+        wide,
         ax,
         ay,
         bx,
@@ -180,7 +186,7 @@ def _track_top(
         empty = 0
         taken.append(sl[m, 2])
         if z > z_cap:
-            nx, ny = float(np.median(sl[m, 0])), float(np.median(sl[m, 1]))
+            nx, ny = float(np.mean(sl[m, 0])), float(np.mean(sl[m, 1]))
             nx, ny = 0.5 * (nx + px), 0.5 * (ny + py)  # damped: leaves pull a little
             cx, cy = nx, ny
         else:

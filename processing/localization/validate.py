@@ -10,6 +10,8 @@ import numpy as np
 
 from processing.localization.stems import Stem
 
+WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no plant
+
 
 def validate_stems(
     stems: list[Stem],
@@ -31,11 +33,11 @@ def validate_stems(
     sigma = 1.4826 * float(np.median(lat[strong]))
     rules = {
         # too few votes to be any plant of this field
-        "weak": votes < 0.2 * ref,
+        "weak": votes < WEAK * ref,
         # no stem points near the soil, and votes a leaf could gather
         # (judged only where this field's plants do show their stem bases)
-        "no_stem": (np.median(base) >= 10)
-        & (base < 0.1 * float(np.median(base)))
+        "no_stem": (np.median(base[strong]) >= 10)
+        & (base < 0.1 * float(np.median(base[strong])))
         & (votes < 0.6 * ref),
         # a stalk stands continuously from the soil to its top; a leaf does not
         "broken": cont < 0.6 * float(np.median(cont[strong])),

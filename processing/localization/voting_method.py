@@ -182,8 +182,12 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
     with timer.stage("stems"):
         pp = stems.PlantPoints(plants_xyz)
         base_band = (band, band + max(0.06, 0.25 * z_cap))
+        votes = np.array([c.votes for c in kept])
+        weak = votes < validate.WEAK * np.percentile(votes, 90)
         measured = [
-            stems.measure_stem(
+            stems.unmeasured(c.x_m, c.y_m)
+            if cfg.validate_stems and w  # rejected anyway: not worth measuring
+            else stems.measure_stem(
                 pp,
                 c.x_m,
                 c.y_m,
@@ -195,9 +199,8 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
                 0.8 * half,
                 canopy_h,
             )
-            for c in kept
+            for c, w in zip(kept, weak)
         ]
-        votes = np.array([c.votes for c in kept])
         med = float(np.median(votes))
         ok, reasons = np.ones(len(kept), dtype=bool), {}
         if cfg.validate_stems:
