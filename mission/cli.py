@@ -124,6 +124,7 @@ def cmd_evaluate(args) -> int:
         upm = upm or s.get("units_per_m")
         seed = seed or s.get("parameters", {}).get("seed_spacing_m")
     upm = upm or 1.0
+    flagged_ids = set(s.get("probable_doubles", [])) if summary.is_file() else None
     geo = (
         plants_path.suffix.lower() == ".geojson"
         or truth_path.suffix.lower() == ".geojson"
@@ -152,6 +153,9 @@ def cmd_evaluate(args) -> int:
         tru["double_of"].astype(int),
         gate_m * upm,
         upm,
+        det_double=None
+        if flagged_ids is None or "plant_id" not in det
+        else np.isin(det["plant_id"].astype(int), list(flagged_ids)),
     )
     if args.json:
         print(json.dumps(sc.as_dict(), indent=2))
@@ -186,6 +190,10 @@ def _geo_tables(plants_path: Path, truth_path: Path):
     return det, tru
 
 
+def _pct(v: float | None) -> str:
+    return "n/a" if v is None else f"{v * 100:.0f} %"
+
+
 def _print_scores(sc) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -211,6 +219,13 @@ def _print_scores(sc) -> None:
             f"{sc.mean_offset_cm[0]:.2f}, {sc.mean_offset_cm[1]:.2f} cm",
         ),
         ("match gate", f"{sc.gate_cm:.1f} cm"),
+        (
+            "doubles flagged (recall / precision)",
+            "n/a"
+            if sc.doubles_flagged_recall is None
+            and sc.doubles_flagged_precision is None
+            else f"{_pct(sc.doubles_flagged_recall)} / {_pct(sc.doubles_flagged_precision)}",
+        ),
     ]
     for k, v in rows:
         t.add_row(k, v)

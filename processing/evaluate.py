@@ -30,6 +30,10 @@ class Scores:
     height_mae_cm: float | None
     mean_offset_cm: tuple[float, float]  # detections minus truth, averaged (x, y)
     gate_cm: float
+    # doubles: of the matched double seedings, how many the map flags, and how many
+    # of its flags fall on a double (None when the map carries no flags)
+    doubles_flagged_recall: float | None = None
+    doubles_flagged_precision: float | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -59,6 +63,7 @@ def evaluate(
     double_of: np.ndarray,
     gate: float,
     units_per_m: float = 1.0,
+    det_double: np.ndarray | None = None,
 ) -> Scores:
     """All positions in one frame and unit; ``units_per_m`` converts to metres."""
     if len(truth_xy) == 0:
@@ -105,6 +110,15 @@ def evaluate(
         if matched
         else np.zeros(2)
     )
+    dbl_recall = dbl_precision = None
+    if det_double is not None and matched:
+        sizes = np.bincount(grp, minlength=n_groups)
+        is_double = sizes[ci] >= 2  # matched group is a double seeding
+        flagged = np.asarray(det_double, bool)[ri]
+        if is_double.any():
+            dbl_recall = round(float(np.mean(flagged[is_double])), 4)
+        if flagged.any():
+            dbl_precision = round(float(np.mean(is_double[flagged])), 4)
     return Scores(
         truth_plants=len(truth_xy),
         doubles=len(truth_xy) - n_groups,
@@ -122,4 +136,6 @@ def evaluate(
         height_mae_cm=round(h_mae, 3) if h_mae is not None else None,
         mean_offset_cm=(round(float(off[0]), 3), round(float(off[1]), 3)),
         gate_cm=round(gate / units_per_m * 100, 3),
+        doubles_flagged_recall=dbl_recall,
+        doubles_flagged_precision=dbl_precision,
     )

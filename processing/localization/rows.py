@@ -34,6 +34,7 @@ class RowSet:
     offsets: np.ndarray
     hough_contrast: float
     row_weights: np.ndarray  # crop density of each row, relative to the strongest
+    comb_spacing: float = 0.0  # the spacing of the comb alone, before the rows' fit
 
 
 def _histogram(r: np.ndarray, lo: float, width: float) -> np.ndarray:
@@ -89,6 +90,14 @@ def _peak_near(freqs: np.ndarray, p: np.ndarray, f: float, tol: float = 0.03):
     return float(p[j]), float(freqs[j])
 
 
+def _midlines_full(r: np.ndarray, phase: float, spacing: float) -> bool:
+    """Do the lines halfway between the comb's lines carry crop like the lines do?"""
+    u = (r / spacing - phase) % 1.0  # 0 on a line, 0.5 midway
+    on = np.count_nonzero((u < 0.08) | (u > 0.92))
+    mid = np.count_nonzero(np.abs(u - 0.5) < 0.08)
+    return mid >= 0.4 * on
+
+
 def find_rows(
     uv: np.ndarray,
     spacing_range: tuple[float, float],
@@ -137,26 +146,37 @@ def find_rows(
     f0, contrast = float(local[k]), float(pl[k])
     spacing = 1.0 / f0
     phase = -np.angle(z[k]) / (2 * np.pi)  # rows at r = (phase + m) * spacing
+    # rows of alternating density (a planter's passes) make a comb at twice the
+    # spacing: where the midlines carry crop like the lines, the rows are twice as dense
+    while spacing / 2 >= 1.0 / f_hi and _midlines_full(r, phase, spacing):
+        spacing /= 2
+        phase *= 2
     m = np.arange(np.floor(r.min() / spacing) - 1, np.ceil(r.max() / spacing) + 2)
     lines = (phase + m) * spacing
     # keep lines with real crop along them (judged on all the crop, when the comb
     # was found on a part of it); refine each one's offset
+    r_fit = r
     if uv_count is not None:
         uc = uv_count - centre
         r = uc[:, 0] * np.cos(angle) + uc[:, 1] * np.sin(angle)
     d = r[:, None] - lines[None, :]
     near = np.abs(d) < spacing / 4
     counts = near.sum(axis=0).astype(float)
+    d_fit = r_fit[:, None] - lines[None, :]
     if counts.max() <= 0:
         return None
     # a row carries crop comparable to the typical row: weeds along the plot's edge
     # or between rows make weaker lines, which are not rows
     typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
     keep = counts >= 0.35 * typical
+    comb = spacing
     offsets, weights = [], []
     for j in np.flatnonzero(keep):
-        dj = d[near[:, j], j]
-        offsets.append(lines[j] + float(np.median(dj)))
+        # the row's own line: the middle of the comb's points close to it, twice
+        dj = d_fit[np.abs(d_fit[:, j]) < spacing / 4, j]
+        c = float(np.median(dj)) if len(dj) else 0.0
+        dj = dj[np.abs(dj - c) < spacing / 8]
+        offsets.append(lines[j] + (float(np.median(dj)) if len(dj) else c))
         weights.append(counts[j] / counts.max())
     offsets = np.array(offsets)
     if len(offsets) >= 2:  # evenly spaced: the common step by least squares
@@ -165,4 +185,6 @@ def find_rows(
             float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
         )
     shift = centre[0] * np.cos(angle) + centre[1] * np.sin(angle)
-    return RowSet(angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights))
+    return RowSet(
+        angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights), comb
+    )

@@ -10,6 +10,7 @@ import numpy as np
 
 from processing.localization.stems import Stem
 
+STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
 WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no plant
 
 
@@ -25,7 +26,7 @@ def validate_stems(
     if n == 0:
         return np.zeros(0, bool), {}
     ref = float(np.percentile(votes, 90))
-    strong = votes >= np.median(votes)
+    strong = votes >= STRONG * ref  # the plants this field leaves no doubt about
     base = np.array([s.base_points for s in stems])
     cont = np.array([s.continuity for s in stems])
     xy = np.array([[s.x_m, s.y_m] for s in stems])
@@ -38,7 +39,7 @@ def validate_stems(
         # (judged only where this field's plants do show their stem bases)
         "no_stem": (np.median(base[strong]) >= 10)
         & (base < 0.1 * float(np.median(base[strong])))
-        & (votes < 0.6 * ref),
+        & (votes < STRONG * ref),
         # a stalk stands continuously from the soil to its top; a leaf does not
         "broken": cont < 0.6 * float(np.median(cont[strong])),
         # the row check on the fitted stem bases, which sit on the row line far more

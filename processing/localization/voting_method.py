@@ -170,7 +170,8 @@ def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
         if cfg.adaptive_row_tolerance and len(kept) >= 8:
             # widen the paper's 5 cm to what this field's strong plants need
             # widen the paper's 5 cm to what this field's strong plants need
-            strong = [c for c in kept if c.votes >= np.median([k.votes for k in kept])]
+            p90 = np.percentile([k.votes for k in kept], 90)
+            strong = [c for c in kept if c.votes >= validate.STRONG * p90]
             res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
             tol = float(
                 np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m)
