@@ -7,6 +7,7 @@ option); 1 an internal failure.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -70,17 +71,37 @@ def cmd_locate(args) -> int:
     origin = _floats(args.origin, 2, 3, "--origin") if args.origin else None
     if origin is not None and len(origin) == 2:
         origin = (*origin, 0.0)
-    written = locate.main(
-        cfg,
-        Path(args.cloud),
-        Path(args.out),
-        origin=origin,
-        drop_invalid=args.drop_invalid,
-        picture=not args.no_picture,
-    )
+    with _stage_progress() as progress:
+        written = locate.main(
+            cfg,
+            Path(args.cloud),
+            Path(args.out),
+            origin=origin,
+            drop_invalid=args.drop_invalid,
+            picture=not args.no_picture,
+            progress=progress,
+        )
     s = json.loads(Path(written["summary"]).read_text())
     _print_locate(s, written)
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _stage_progress():
+    """A live line on stderr naming the stage at work (only on a terminal)."""
+    from rich.console import Console
+
+    con = Console(stderr=True)
+    if not con.is_terminal:
+        yield None
+        return
+    with con.status("reading the cloud") as status:
+
+        def update(stage: str, index: int, count: int) -> None:
+            step = f" ({index + 1}/{count})" if index >= 0 else ""
+            status.update(f"locate: {stage}{step}")
+
+        yield update
 
 
 def _print_locate(s: dict, written: dict) -> None:

@@ -49,6 +49,7 @@ def main(
     origin: tuple | None = None,
     drop_invalid: bool = False,
     picture: bool = True,
+    progress=None,
 ) -> dict[str, Path]:
     """Locate the plants of ``cloud_path`` and write the plant map into ``out_dir``."""
     cfg.validate()
@@ -58,11 +59,13 @@ def main(
         )
     log.info("locate %s with %s", cloud_path, cfg)
     t0 = time.perf_counter()
+    if progress:
+        progress("read", -1, 0)
     cloud = read_cloud(cloud_path, drop_invalid=drop_invalid)
     t_read = time.perf_counter() - t0
     if origin is not None:
         cloud = replace(cloud, georef=GeoReference(origin_lat_lon_alt=tuple(origin)))
-    pm = METHODS[cfg.method](cloud, cfg)
+    pm = METHODS[cfg.method](cloud, cfg, progress=progress)
     if cloud.georef is not None:
         pm = georeference(pm, cloud.georef)
     pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
@@ -70,6 +73,8 @@ def main(
     out_dir.mkdir(parents=True, exist_ok=True)
     written = {}
     t1 = time.perf_counter()
+    if progress:
+        progress("write", -1, 0)
     if picture:
         written["report"] = report.write_report(
             out_dir / "report.png",

@@ -18,10 +18,11 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
         np.array([[p.x, p.y, p.z] for p in pm.plants]).reshape(-1, 3)
     )
     heights = np.array([p.height_m for p in pm.plants])
-    fig = Figure(figsize=(13, 6.5), constrained_layout=True)
+    fig = Figure(figsize=(13, 6.5))
     FigureCanvasAgg(fig)
-    gs = fig.add_gridspec(1, 3)
-    ax = fig.add_subplot(gs[0, :2])
+    ax = fig.add_axes((0.05, 0.09, 0.52, 0.83), anchor="E")  # fixed layout: fast
+    cax = fig.add_axes((0.585, 0.2, 0.012, 0.6))
+    hx = fig.add_axes((0.69, 0.09, 0.29, 0.83))
     x0, x1, y0, y1 = pm.canopy_extent
     canopy = pm.canopy * 100 if pm.canopy is not None else np.zeros((2, 2))
     vmax = float(np.nanpercentile(canopy, 99.5)) if np.isfinite(canopy).any() else 1.0
@@ -34,16 +35,16 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
         vmin=0,
         vmax=vmax,
     )
-    fig.colorbar(im, ax=ax, label="canopy height over soil (cm)", shrink=0.8)
+    fig.colorbar(im, cax=cax, label="canopy height over soil (cm)")
     for r in pm.rows:
         ax.axhline(r.offset_m, color="white", lw=0.6, ls="--", alpha=0.7)
         ax.text(
-            x1 - 0.02,
-            r.offset_m + 0.03,
+            x0 + 0.02,
+            r.offset_m + 0.1,
             f"row {r.row}: {r.plants} plants",
             color="white",
             fontsize=8,
-            ha="right",
+            ha="left",
             bbox={"facecolor": "black", "alpha": 0.4, "lw": 0},
         )
     dbl = np.array([p.probable_double for p in pm.plants], bool)
@@ -72,7 +73,6 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     ax.set_title(title or f"{len(pm.plants)} plants in {len(pm.rows)} rows")
     ax.legend(loc="upper right", fontsize=8)
     ax.set_aspect("equal")
-    hx = fig.add_subplot(gs[0, 2])
     if len(heights):
         hx.hist(
             heights * 100,

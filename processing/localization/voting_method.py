@@ -23,12 +23,20 @@ log = logging.getLogger("processing")
 MIN_POINTS = 2000
 
 
+STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
+
+
 class _Timer:
-    def __init__(self):
+    """Times each stage and tells ``progress(stage_name, index, count)`` as one starts."""
+
+    def __init__(self, progress=None):
         self.timings: dict[str, float] = {}
+        self.progress = progress
 
     @contextmanager
     def stage(self, name: str):
+        if self.progress is not None:
+            self.progress(name, STAGES.index(name), len(STAGES))
         t0 = time.perf_counter()
         yield
         self.timings[name] = round(time.perf_counter() - t0, 4)
@@ -109,15 +117,17 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
     return plane, rs, rot, upm
 
 
-def locate(cloud: PointCloud, cfg: LocateConfig) -> PlantMap:
-    """Locate every plant in ``cloud``. Raises LocateError when the cloud has no field."""
+def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
+    """Locate every plant in ``cloud``. Raises LocateError when the cloud has no field.
+
+    ``progress(stage, index, count)`` is called as each stage starts."""
     cfg.validate()
     if len(cloud) < MIN_POINTS:
         raise LocateError(
             f"only {len(cloud)} points: a plot needs at least {MIN_POINTS}"
         )
     rng = np.random.default_rng(cfg.seed)
-    timer = _Timer()
+    timer = _Timer(progress)
     xyz = cloud.xyz
     plane, rs, rot, upm = _find_frame(xyz, cfg, rng, timer)
 
