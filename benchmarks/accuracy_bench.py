@@ -67,6 +67,10 @@ VARIANTS = {
 ALL = {**PRESETS, **VARIANTS}
 
 
+def _pct(v) -> str:
+    return "-" if v is None else f"{100 * v:.0f}"
+
+
 def _field_spacing(fld) -> float:
     """The planted rows' mean spacing (m): least squares over their positions."""
     y = np.asarray(fld.row_y_m)
@@ -138,8 +142,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     lines = [
-        "| preset | seed | method | points | expected | found % | precision % | stem error cm | height MAE cm | scale error % (vs planted rows) | time s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| preset | seed | method | points | expected | found % | precision % | stem error cm | height MAE cm | scale error % (vs planted rows) | doubles flagged R/P % | time s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     print("\n".join(lines), flush=True)
     presets = [v for p in args.presets for v in (VARIANTS if p == "variants" else [p])]
@@ -148,12 +152,12 @@ def main() -> None:
             for mode in args.modes:
                 r = run_one(preset, seed, mode, args.points)
                 if "error" in r:
-                    line = f"| {preset} | {seed} | {mode} | | | failed: {r['error']} | | | | | |"
+                    line = f"| {preset} | {seed} | {mode} | | | failed: {r['error']} | | | | | | |"
                 else:
                     line = (
                         f"| {preset} | {seed} | {mode} | {r['points']:,} | {r['expected']} | {100 * r['found']:.1f} | "
                         f"{100 * r['precision']:.1f} | {r['stem_cm']:.2f} | {r['height_cm']:.2f} | "
-                        f"{r['scale_err_pct']:.2f} ({r['scale_err_field_pct']:.2f}) | {r['time_s']:.2f} |"
+                        f"{r['scale_err_pct']:.2f} ({r['scale_err_field_pct']:.2f}) | {_pct(r['doubles_recall'])}/{_pct(r['doubles_precision'])} | {r['time_s']:.2f} |"
                     )
                 print(line, flush=True)
                 lines.append(line)

@@ -5,6 +5,7 @@ main(config, cloud_path, out_dir) -> {"plants_csv": ..., "summary": ..., ...}
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from dataclasses import asdict, replace
@@ -51,13 +52,31 @@ def main(
     picture: bool = True,
     progress=None,
 ) -> dict[str, Path]:
-    """Locate the plants of ``cloud_path`` and write the plant map into ``out_dir``."""
+    """Locate the plants of ``cloud_path`` and write the plant map into ``out_dir``.
+
+    The picture is drawn by a worker process that starts (and imports matplotlib) on
+    the second core while this one reads the cloud and locates the plants.
+    """
     cfg.validate()
     if cfg.method not in METHODS:
         raise LocateError(
             f"--method must be one of {', '.join(METHODS)}, got {cfg.method!r}"
         )
     log.info("locate %s with %s", cloud_path, cfg)
+    with contextlib.ExitStack() as stack:
+        painter = stack.enter_context(report.Painter()) if picture else None
+        return _run(
+            cfg,
+            Path(cloud_path),
+            Path(out_dir),
+            origin,
+            drop_invalid,
+            painter,
+            progress,
+        )
+
+
+def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, progress):
     t0 = time.perf_counter()
     if progress:
         progress("read", -1, 0)
@@ -69,22 +88,21 @@ def main(
     if cloud.georef is not None:
         pm = georeference(pm, cloud.georef)
     pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
-    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = {}
     t1 = time.perf_counter()
     if progress:
         progress("write", -1, 0)
-    if picture:
-        written["report"] = report.write_report(
-            out_dir / "report.png",
-            pm,
-            title=f"{Path(cloud_path).name}: {len(pm.plants)} plants",
-        )
+    pending = None
+    if painter is not None:
+        title = f"{cloud_path.name}: {len(pm.plants)} plants"
+        pending = painter.paint(out_dir / "report.png", pm, title)
     if cloud.georef is not None:
         written["plants_geojson"] = write_text(
             out_dir / "plants.geojson", plantmap_io.plants_geojson(pm)
         )
+    if pending is not None:
+        written["report"] = pending.result()
     pm.stats["timings_s"]["write"] = round(time.perf_counter() - t1, 4)
     pm.stats["timings_s"]["total"] = round(time.perf_counter() - t0, 4)
     data = plantmap_io.summary(pm, asdict(cfg), str(cloud_path))

@@ -10,6 +10,34 @@ from processing.atomic import atomic_path
 from processing.plants import PlantMap
 
 
+def _warm_up() -> None:
+    """Import the plotting library ahead of time (in the painter process)."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+class Painter:
+    """A worker process for the picture, so drawing overlaps the computing.
+
+    with Painter() as painter: future = painter.paint(path, pm, title); future.result()
+    """
+
+    def __enter__(self) -> Painter:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded process
+        self._pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_warm_up)
+        self._pool.submit(int)  # start it now, not at the first paint
+        return self
+
+    def paint(self, path: Path, pm: PlantMap, title: str = ""):
+        return self._pool.submit(write_report, Path(path), pm, title)
+
+    def __exit__(self, *exc) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
