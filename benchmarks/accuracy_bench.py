@@ -14,7 +14,7 @@ import numpy as np
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
-from processing.evaluate import evaluate
+from processing.evaluate import score_map
 from processing.localization.config import PRESETS as METHOD_PRESETS
 from processing.localization.voting_method import locate
 from sitl.field import PRESETS, make_field
@@ -92,17 +92,11 @@ def run_one(preset: str, seed: int, mode: str, points: int | None):
     except LocateError as exc:
         return {"preset": preset, "seed": seed, "mode": mode, "error": str(exc)}
     dt = time.perf_counter() - t0
-    t = sc.truth
-    s = evaluate(
-        np.array([[p.x, p.y] for p in pm.plants]),
-        np.array([p.height_m for p in pm.plants]),
-        np.array([[r["x"], r["y"]] for r in t]),
-        np.array([r["height_m"] for r in t]),
-        np.array([r["plant_id"] for r in t]),
-        np.array([r["double_of"] for r in t]),
+    s = score_map(
+        pm.plants,
+        sc.truth,
         spec.seed_spacing_m / 2 * spec.units_per_m,
         spec.units_per_m,
-        det_double=np.array([p.probable_double for p in pm.plants], bool),
     )
     return {
         "preset": preset,

@@ -139,3 +139,25 @@ def evaluate(
         doubles_flagged_recall=dbl_recall,
         doubles_flagged_precision=dbl_precision,
     )
+
+
+def score_map(
+    plants, truth: list[dict], gate: float, units_per_m: float = 1.0
+) -> Scores:
+    """A plant map (PlantDetection list) against truth rows (truth.csv columns), both
+    in the cloud's frame; ``gate`` in cloud units."""
+
+    def col(rows, key):
+        return np.array([r[key] for r in rows])
+
+    return evaluate(
+        np.array([[p.x, p.y] for p in plants]).reshape(-1, 2),
+        np.array([p.height_m for p in plants]),
+        np.column_stack([col(truth, "x"), col(truth, "y")]),
+        col(truth, "height_m"),
+        col(truth, "plant_id"),
+        col(truth, "double_of"),
+        gate,
+        units_per_m,
+        det_double=np.array([p.probable_double for p in plants], bool),
+    )

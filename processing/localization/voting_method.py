@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -117,6 +118,25 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
     return plane, rs, rot, upm
 
 
+@dataclass
+class _Soil:
+    """What the soil stage leaves: heights over the soil, and the plant points."""
+
+    clusters: soil.HeightClusters
+    ground_cluster: int
+    surface: ground.SoilSurface | None  # None: the paper's single plane
+    band_m: float  # plants start this high over the soil
+    soil_points: int
+    plant_mask: np.ndarray
+    plants_xyz: np.ndarray
+    canopy_m: float  # 95th percentile of plant heights
+
+    def ground_z(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self.surface is not None:
+            return self.surface.height_at(x, y)
+        return np.full(len(x), self.clusters.means_m[self.ground_cluster])
+
+
 def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     """Locate every plant in ``cloud``. Raises LocateError when the cloud has no field.
 
@@ -128,164 +148,53 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         )
     rng = np.random.default_rng(cfg.seed)
     timer = _Timer(progress)
-    xyz = cloud.xyz
-    plane, rs, rot, upm = _find_frame(xyz, cfg, rng, timer)
-
+    plane, rs, rot, upm = _find_frame(cloud.xyz, cfg, rng, timer)
     with timer.stage("align"):
-        al = xyz @ rot.T
-        al[:, 2] -= plane.d
-        al /= upm
-        lo = al.min(axis=0)
-        lo[2] = 0.0
-        al[:, :2] -= lo[:2]
-        frame = Frame(rot, (lo * upm) @ rot + plane.d * rot[2], upm)
-        row_y = np.sort(rs.offsets / upm - lo[1])
-
+        al, frame, row_y = _align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
-        g = int(np.argmax(clusters.counts))
-        soil_pts = clusters.surface[labels]
-        if cfg.local_ground:
-            idx = np.flatnonzero(soil_pts)
-            if len(idx) > 600_000:  # ~50 points per soil cell are plenty
-                idx = idx[:: len(idx) // 600_000 + 1]
-            surf = ground.fit_soil_surface(
-                al[idx], cell_m=max(0.03, cfg.row_spacing_m / 16)
-            )
-            al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
-            band = max(4 * surf.sigma_m, 0.01)
-        else:  # the paper: one plane at the soil clusters' level
-            surf = None
-            al[:, 2] -= clusters.means_m[g]
-            band = max(clusters.soil_top_m - clusters.means_m[g], 0.01)
-        plant_mask = al[:, 2] > band
-        plants_xyz = al[plant_mask]
-        if len(plants_xyz) < 200:
-            raise LocateError(
-                "no plants stand above the soil: the cloud looks like bare ground"
-            )
-        canopy_h = float(np.percentile(plants_xyz[:, 2], 95))
-
+        sl = _separate_soil(al, cfg, rng)
     with timer.stage("votes"):
-        z_cap = float(np.clip(0.5 * canopy_h, min(canopy_h, 0.1), 0.45))
+        z_cap = float(np.clip(0.5 * sl.canopy_m, min(sl.canopy_m, 0.1), 0.45))
         grid = voting.cast_votes(
-            plants_xyz, cfg.cell_m, cfg.stalk_diameter_m, z_cap, cfg.occupancy_votes
+            sl.plants_xyz, cfg.cell_m, cfg.stalk_diameter_m, z_cap, cfg.occupancy_votes
         )
         cands = voting.candidates(grid, cfg.stalk_diameter_m)
-
     with timer.stage("extract"):
-        tol = cfg.row_tolerance_m
-        half = cfg.seed_spacing_m / 2
-        kept, supp = voting.extract(cands, row_y, tol, half)
-        if cfg.adaptive_row_tolerance and len(kept) >= 8:
-            # widen the paper's 5 cm to what this field's strong plants need
-            # widen the paper's 5 cm to what this field's strong plants need
-            p90 = np.percentile([k.votes for k in kept], 90)
-            strong = [c for c in kept if c.votes >= validate.STRONG * p90]
-            res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
-            tol = float(
-                np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m)
-            )
-            kept, supp = voting.extract(cands, row_y, tol, half)
-        if not kept:
-            raise LocateError("rows were found but no plant stands on them")
-
+        kept, supp, tol = _extract(cands, row_y, cfg)
     with timer.stage("stems"):
-        pp = stems.PlantPoints(plants_xyz)
-        base_band = (band, band + max(0.06, 0.25 * z_cap))
-        votes = np.array([c.votes for c in kept])
-        weak = votes < validate.WEAK * np.percentile(votes, 90)
-        measured = [
-            stems.unmeasured(c.x_m, c.y_m)
-            if cfg.validate_stems and w  # rejected anyway: not worth measuring
-            else stems.measure_stem(
-                pp,
-                c.x_m,
-                c.y_m,
-                cfg.stalk_diameter_m,
-                z_cap,
-                base_band,
-                cfg.refine_positions,
-                max(0.04, cfg.stalk_diameter_m),
-                0.8 * half,
-                canopy_h,
-            )
-            for c, w in zip(kept, weak)
-        ]
-        med = float(np.median(votes))
-        ok, reasons = np.ones(len(kept), dtype=bool), {}
-        if cfg.validate_stems:
-            ok, reasons = validate.validate_stems(
-                measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m
-            )
-        xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
-        ok, twin = validate.merge_close(xy_stem, votes, ok, half)
-        reasons["merged_into_double"] = int(twin.sum())
-        doubles = [
-            twin[i]
-            or any(
-                np.hypot(s.x_m - c.x_m, s.y_m - c.y_m) > 1.3 * cfg.stalk_diameter_m
-                and s.votes >= 0.6 * c.votes
-                for s in sp
-            )
-            for i, (c, sp) in enumerate(zip(kept, supp))
-        ]
-
+        measured, votes, ok, reasons, doubles = _measure(
+            kept, supp, sl, z_cap, row_y, cfg
+        )
     with timer.stage("output"):
-        sel = np.flatnonzero(ok)
-        aligned = np.array([[measured[i].x_m, measured[i].y_m] for i in sel]).reshape(
-            -1, 2
+        plants, row_summaries = _plant_records(
+            measured, votes, ok, doubles, sl, frame, row_y, cfg
         )
-        ground_z = (
-            surf.height_at(aligned[:, 0], aligned[:, 1])
-            if surf is not None
-            else np.full(len(sel), clusters.means_m[g])
-        )
-        base_in = frame.to_input(np.column_stack([aligned, ground_z]))
-        row_of = np.array(
-            [int(np.argmin(np.abs(row_y - y))) for y in aligned[:, 1]], dtype=int
-        )
-        order = np.lexsort((aligned[:, 0], row_of))
-        plants = tuple(
-            PlantDetection(
-                plant_id=int(k),
-                row=int(row_of[i]),
-                x=float(base_in[i, 0]),
-                y=float(base_in[i, 1]),
-                z=float(base_in[i, 2]),
-                height_m=float(measured[sel[i]].height_m),
-                score=float(votes[sel[i]] / med),
-                probable_double=bool(doubles[sel[i]]),
-            )
-            for k, i in enumerate(order)
-        )
-        row_summaries = _row_summaries(
-            row_y, aligned[order], row_of[order], np.array(doubles)[sel][order], cfg
-        )
-        canopy, extent = _canopy_raster(al, plant_mask)
-
-    heights = np.array([p.height_m for p in plants])
+        canopy, extent = _canopy_raster(al, sl.plant_mask)
     stats = {
-        "points": len(xyz),
-        "plant_points": int(plant_mask.sum()),
-        "soil_points": int(soil_pts.sum()),
+        "points": len(cloud),
+        "plant_points": int(sl.plant_mask.sum()),
+        "soil_points": sl.soil_points,
         "ground_plane_inliers": round(plane.inlier_fraction, 4),
         "height_clusters": [
             {
-                "mean_height_m": round(float(m - clusters.means_m[g]), 4),
+                "mean_height_m": round(
+                    float(m - sl.clusters.means_m[sl.ground_cluster]), 4
+                ),
                 "points": int(c),
                 "soil": bool(s),
             }
-            for m, c, s in zip(clusters.means_m, clusters.counts, clusters.soil)
+            for m, c, s in zip(
+                sl.clusters.means_m, sl.clusters.counts, sl.clusters.soil
+            )
         ],
-        "soil_sigma_m": round(surf.sigma_m, 4) if surf else None,
+        "soil_sigma_m": round(sl.surface.sigma_m, 4) if sl.surface else None,
         "hough_contrast": round(rs.hough_contrast, 4),
         "row_tolerance_m": round(tol, 4),
         "vote_height_cap_m": round(z_cap, 4),
-        "canopy_height_p95_m": round(canopy_h, 4),
+        "canopy_height_p95_m": round(sl.canopy_m, 4),
         "candidates": len(cands),
         "rejected": reasons,
-        "height_m": _describe(heights),
+        "height_m": _describe(np.array([p.height_m for p in plants])),
         "timings_s": timer.timings,
     }
     return PlantMap(
@@ -300,6 +209,179 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         canopy=canopy,
         canopy_extent=extent,
     )
+
+
+def _align(xyz, plane, rs, rot, upm):
+    """Into the row-aligned metric frame: x along the rows, y across, z over the
+    plane, first quadrant. Returns the points, the frame and the rows' y."""
+    al = xyz @ rot.T
+    al[:, 2] -= plane.d
+    al /= upm
+    lo = al.min(axis=0)
+    lo[2] = 0.0
+    al[:, :2] -= lo[:2]
+    frame = Frame(rot, (lo * upm) @ rot + plane.d * rot[2], upm)
+    return al, frame, np.sort(rs.offsets / upm - lo[1])
+
+
+def _separate_soil(al: np.ndarray, cfg: LocateConfig, rng) -> _Soil:
+    """K-means soil clusters, the soil surface under them; ``al``'s z becomes the
+    height over the soil."""
+    clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
+    g = int(np.argmax(clusters.counts))
+    soil_pts = clusters.surface[labels]
+    surf = None
+    if cfg.local_ground:
+        idx = np.flatnonzero(soil_pts)
+        if len(idx) > 600_000:  # ~50 points per soil cell are plenty
+            idx = idx[:: len(idx) // 600_000 + 1]
+        surf = ground.fit_soil_surface(
+            al[idx], cell_m=max(0.03, cfg.row_spacing_m / 16)
+        )
+        al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
+        band = max(4 * surf.sigma_m, 0.01)
+    else:  # the paper: one plane at the soil clusters' level
+        al[:, 2] -= clusters.means_m[g]
+        band = max(clusters.soil_top_m - clusters.means_m[g], 0.01)
+    plant_mask = al[:, 2] > band
+    plants_xyz = al[plant_mask]
+    if len(plants_xyz) < 200:
+        raise LocateError(
+            "no plants stand above the soil: the cloud looks like bare ground"
+        )
+    canopy = float(np.percentile(plants_xyz[:, 2], 95))
+    return _Soil(
+        clusters, g, surf, band, int(soil_pts.sum()), plant_mask, plants_xyz, canopy
+    )
+
+
+def _extract(cands, row_y: np.ndarray, cfg: LocateConfig):
+    """The paper's extraction, its 5 cm row check widened to what the field's sure
+    plants need. Returns the kept peaks, what each suppressed, the tolerance."""
+    tol = cfg.row_tolerance_m
+    half = cfg.seed_spacing_m / 2
+    kept, supp = voting.extract(cands, row_y, tol, half)
+    if cfg.adaptive_row_tolerance and len(kept) >= 8:
+        p90 = np.percentile([k.votes for k in kept], 90)
+        strong = [c for c in kept if c.votes >= validate.STRONG * p90]
+        res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
+        tol = float(np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m))
+        kept, supp = voting.extract(cands, row_y, tol, half)
+    if not kept:
+        raise LocateError("rows were found but no plant stands on them")
+    return kept, supp, tol
+
+
+def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: LocateConfig):
+    """Measure each peak's stem, judge it, merge doubles; flag probable doubles."""
+    pp = stems.PlantPoints(sl.plants_xyz)
+    base_band = (sl.band_m, sl.band_m + max(0.06, 0.25 * z_cap))
+    half = cfg.seed_spacing_m / 2
+    votes = np.array([c.votes for c in kept])
+    weak = votes < validate.WEAK * np.percentile(votes, 90)
+    measured = [
+        stems.unmeasured(c.x_m, c.y_m)
+        if cfg.validate_stems and w  # rejected anyway: not worth measuring
+        else stems.measure_stem(
+            pp,
+            c.x_m,
+            c.y_m,
+            cfg.stalk_diameter_m,
+            z_cap,
+            base_band,
+            cfg.refine_positions,
+            max(0.04, cfg.stalk_diameter_m),
+            0.8 * half,
+            sl.canopy_m,
+        )
+        for c, w in zip(kept, weak)
+    ]
+    ok, reasons = np.ones(len(kept), dtype=bool), {}
+    if cfg.validate_stems:
+        ok, reasons = validate.validate_stems(
+            measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m
+        )
+    xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
+    ok, twin = validate.merge_close(xy_stem, votes, ok, half)
+    reasons["merged_into_double"] = int(twin.sum())
+    doubles = twin | _second_stalks(
+        pp, kept, supp, measured, votes, ok, z_cap, base_band, sl, cfg
+    )
+    return measured, votes, ok, reasons, doubles
+
+
+def _second_stalks(
+    pp, kept, supp, measured, votes, ok, z_cap, base_band, sl, cfg
+) -> np.ndarray:
+    """A plant is a probable double when a suppressed peak beside it, nearly as
+    strong, is a stalk of its own: its fitted base stands apart from the plant's,
+    within half the seed spacing, and it stands continuously from the soil."""
+    half = cfg.seed_spacing_m / 2
+    cont = np.array([m.continuity for m in measured])
+    strong = ok & (votes >= validate.STRONG * np.percentile(votes, 90))
+    ref_cont = float(np.median(cont[strong])) if strong.any() else 1.0
+    out = np.zeros(len(kept), dtype=bool)
+    for i in np.flatnonzero(ok):
+        c = kept[i]
+        rivals = [
+            s
+            for s in supp[i]
+            if s.votes >= 0.6 * c.votes
+            and np.hypot(s.x_m - c.x_m, s.y_m - c.y_m) > 0.6 * cfg.stalk_diameter_m
+        ]
+        if not rivals:
+            continue
+        r = max(rivals, key=lambda s: s.votes)
+        m = stems.measure_stem(
+            pp,
+            r.x_m,
+            r.y_m,
+            cfg.stalk_diameter_m,
+            z_cap,
+            base_band,
+            cfg.refine_positions,
+            max(0.04, cfg.stalk_diameter_m),
+            0.8 * half,
+            sl.canopy_m,
+        )
+        d = np.hypot(m.x_m - measured[i].x_m, m.y_m - measured[i].y_m)
+        out[i] = (
+            0.6 * cfg.stalk_diameter_m <= d < half
+            and m.continuity >= 0.6 * ref_cont
+            and m.base_points >= 0.3 * measured[i].base_points
+        )
+    return out
+
+
+def _plant_records(measured, votes, ok, doubles, sl: _Soil, frame: Frame, row_y, cfg):
+    """Plants in the input frame, ordered by row then along it; the rows' summaries."""
+    sel = np.flatnonzero(ok)
+    aligned = np.array([[measured[i].x_m, measured[i].y_m] for i in sel]).reshape(-1, 2)
+    base_in = frame.to_input(
+        np.column_stack([aligned, sl.ground_z(aligned[:, 0], aligned[:, 1])])
+    )
+    row_of = np.array(
+        [int(np.argmin(np.abs(row_y - y))) for y in aligned[:, 1]], dtype=int
+    )
+    order = np.lexsort((aligned[:, 0], row_of))
+    med = float(np.median(votes))
+    plants = tuple(
+        PlantDetection(
+            plant_id=int(k),
+            row=int(row_of[i]),
+            x=float(base_in[i, 0]),
+            y=float(base_in[i, 1]),
+            z=float(base_in[i, 2]),
+            height_m=float(measured[sel[i]].height_m),
+            score=float(votes[sel[i]] / med),
+            probable_double=bool(doubles[sel[i]]),
+        )
+        for k, i in enumerate(order)
+    )
+    rows_out = _row_summaries(
+        row_y, aligned[order], row_of[order], doubles[sel][order], cfg
+    )
+    return plants, rows_out
 
 
 def _describe(v: np.ndarray) -> dict:

@@ -8,23 +8,15 @@ import pytest
 from processing import locate as locate_stage
 from processing.cloud import PointCloud
 from processing.errors import LocateError
-from processing.evaluate import evaluate
+from processing.evaluate import score_map
 from processing.localization.config import PRESETS, LocateConfig
 from processing.localization.voting_method import locate
 
 
 def _score(fld, sc, pm):
     s = fld.spec
-    t = sc.truth
-    return evaluate(
-        np.array([[p.x, p.y] for p in pm.plants]),
-        np.array([p.height_m for p in pm.plants]),
-        np.array([[r["x"], r["y"]] for r in t]),
-        np.array([r["height_m"] for r in t]),
-        np.array([r["plant_id"] for r in t]),
-        np.array([r["double_of"] for r in t]),
-        s.seed_spacing_m / 2 * s.units_per_m,
-        s.units_per_m,
+    return score_map(
+        pm.plants, sc.truth, s.seed_spacing_m / 2 * s.units_per_m, s.units_per_m
     )
 
 
