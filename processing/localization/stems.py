@@ -104,9 +104,12 @@ def measure_stem(
     height_radius_m: float,
     search_m: float,
     canopy_m: float = 1.0,
+    with_height: bool = True,
 ) -> Stem:
-    """Measure one plant near the voted location (x, y)."""
-    wide = pp.near(x, y, search_m + 0.25 * canopy_m)  # the top of a leaning plant too
+    """Measure one plant near the voted location (x, y); without its height (and
+    the wider search its leaning top needs) when ``with_height`` is False."""
+    reach = search_m + (0.25 * canopy_m if with_height else 0.0)
+    wide = pp.near(x, y, reach)  # the top of a leaning plant too
     p = wide[np.hypot(wide[:, 0] - x, wide[:, 1] - y) < search_m]
     if refine and len(p):
         r0 = max(1.2 * stalk_diameter_m, 0.03)
@@ -121,15 +124,10 @@ def measure_stem(
     lo, hi = base_band_m
     low = (p[:, 2] > lo) & (p[:, 2] < hi)
     base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
-    top = _track_top(
-        wide,
-        ax,
-        ay,
-        bx,
-        by,
-        z_cap_m,
-        height_radius_m,
-        canopy_m,
+    top = (
+        _track_top(wide, ax, ay, bx, by, z_cap_m, height_radius_m, canopy_m)
+        if with_height
+        else z_cap_m
     )
     return Stem(
         ax,

@@ -22,6 +22,7 @@ from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
 
 log = logging.getLogger("processing")
 MIN_POINTS = 2000
+CLEAR_COMB = 0.25  # a comb this clear needs no second look at the low canopy
 
 
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
@@ -90,7 +91,7 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
         # does not fill the space between rows: try both, keep the clearer comb
         rs = rows.find_rows(uv, s_range)
         low = h[keep] < np.percentile(h[keep], 50)
-        if low.sum() > 1000:
+        if low.sum() > 1000 and (rs is None or rs.hough_contrast < CLEAR_COMB):
             rs_low = rows.find_rows(uv[low], s_range, uv_count=uv)
             if rs is None or (
                 rs_low is not None and rs_low.hough_contrast > rs.hough_contrast
@@ -221,7 +222,8 @@ def _align(xyz, plane, rs, rot, upm):
     lo[2] = 0.0
     al[:, :2] -= lo[:2]
     frame = Frame(rot, (lo * upm) @ rot + plane.d * rot[2], upm)
-    return al, frame, np.sort(rs.offsets / upm - lo[1])
+    # metres within a plot: float32 keeps 0.01 mm and halves the memory traffic
+    return al.astype(np.float32), frame, np.sort(rs.offsets / upm - lo[1])
 
 
 def _separate_soil(al: np.ndarray, cfg: LocateConfig, rng) -> _Soil:
@@ -343,6 +345,7 @@ def _second_stalks(
             max(0.04, cfg.stalk_diameter_m),
             0.8 * half,
             sl.canopy_m,
+            with_height=False,
         )
         d = np.hypot(m.x_m - measured[i].x_m, m.y_m - measured[i].y_m)
         out[i] = (
