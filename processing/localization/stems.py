@@ -176,7 +176,7 @@ def _track_top(
             else np.zeros(0, bool)
         )
         if not m.any():
-            empty += 1
+            empty += 1 if taken else 0  # gaps count once the stalk has begun
             if empty > gap_allowed:
                 break
             cx, cy = px, py
