@@ -53,7 +53,12 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     hx = fig.add_axes((0.69, 0.09, 0.29, 0.83))
     x0, x1, y0, y1 = pm.canopy_extent
     canopy = pm.canopy * 100 if pm.canopy is not None else np.zeros((2, 2))
-    vmax = float(np.nanpercentile(canopy, 99.5)) if np.isfinite(canopy).any() else 1.0
+    if len(heights):  # the plants' tops, not floating outliers, set the scale
+        vmax = float(np.max(heights)) * 110
+    else:
+        vmax = (
+            float(np.nanpercentile(canopy, 99.5)) if np.isfinite(canopy).any() else 1.0
+        )
     im = ax.imshow(
         canopy,
         origin="lower",

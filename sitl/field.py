@@ -7,7 +7,7 @@ x along the rows, y across them, z up, metres, origin at the plot centre on the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -51,7 +51,6 @@ class FieldSpec:
     tilt_deg: float = 0.0  # up axis tilted off the cloud's z
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # in cloud units
     seed: int = 0
-    extra: dict = field(default_factory=dict, compare=False)
 
     def with_(self, **changes) -> FieldSpec:
         return replace(self, **changes)
@@ -314,19 +313,3 @@ def make_field(spec: FieldSpec) -> Field:
         z = float(ground.height(np.array(x), np.array(y)))
         weeds.append(Weed((x, y, z), float(rng.uniform(0.04, 0.16))))
     return Field(spec, tuple(plants), tuple(weeds), ground, tuple(row_y), extent)
-
-
-def truth_rows(fld: Field) -> list[dict]:
-    """Truth in the plot frame (metres): DESIGN.md's truth.csv columns."""
-    return [
-        {
-            "plant_id": p.plant_id,
-            "row": p.row,
-            "x": p.base_xyz_m[0],
-            "y": p.base_xyz_m[1],
-            "z": p.base_xyz_m[2],
-            "height_m": p.height_m,
-            "double_of": p.double_of,
-        }
-        for p in fld.plants
-    ]
