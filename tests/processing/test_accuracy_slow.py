@@ -4,10 +4,7 @@ import pytest
 
 from benchmarks.accuracy_bench import VARIANTS, run_one
 
-# cloud2 is left out on purpose: seeds 1 and 2 fail today (see README, "Known limits").
-CASES = (
-    [("cloud1", s) for s in (0, 1, 2)] + [("tof", s) for s in (0, 1)] + [("cloud2", 0)]
-)
+CASES = [(p, s) for p in ("cloud1", "cloud2", "tof") for s in (0, 1, 2)]
 
 
 @pytest.mark.slow
