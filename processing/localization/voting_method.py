@@ -274,28 +274,38 @@ def _extract(cands, row_y: np.ndarray, cfg: LocateConfig):
     return kept, supp, tol
 
 
-def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: LocateConfig):
-    """Measure each peak's stem, judge it, merge doubles; flag probable doubles."""
+def _stem_measurer(sl: _Soil, z_cap: float, cfg: LocateConfig):
+    """measure(x, y, with_height=True) -> Stem, for this field's plant points."""
     pp = stems.PlantPoints(sl.plants_xyz)
     base_band = (sl.band_m, sl.band_m + max(0.06, 0.25 * z_cap))
-    half = cfg.seed_spacing_m / 2
-    votes = np.array([c.votes for c in kept])
-    weak = votes < validate.WEAK * np.percentile(votes, 90)
-    measured = [
-        stems.unmeasured(c.x_m, c.y_m)
-        if cfg.validate_stems and w  # rejected anyway: not worth measuring
-        else stems.measure_stem(
+
+    def measure(x: float, y: float, with_height: bool = True) -> stems.Stem:
+        return stems.measure_stem(
             pp,
-            c.x_m,
-            c.y_m,
+            x,
+            y,
             cfg.stalk_diameter_m,
             z_cap,
             base_band,
             cfg.refine_positions,
             max(0.04, cfg.stalk_diameter_m),
-            0.8 * half,
+            0.4 * cfg.seed_spacing_m,
             sl.canopy_m,
+            with_height=with_height,
         )
+
+    return measure
+
+
+def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: LocateConfig):
+    """Measure each peak's stem, judge it, merge doubles; flag probable doubles."""
+    measure = _stem_measurer(sl, z_cap, cfg)
+    votes = np.array([c.votes for c in kept])
+    weak = votes < validate.WEAK * np.percentile(votes, 90)
+    measured = [
+        stems.unmeasured(c.x_m, c.y_m)
+        if cfg.validate_stems and w  # rejected anyway: not worth measuring
+        else measure(c.x_m, c.y_m)
         for c, w in zip(kept, weak)
     ]
     ok, reasons = np.ones(len(kept), dtype=bool), {}
@@ -304,17 +314,13 @@ def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: Locate
             measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m
         )
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
-    ok, twin = validate.merge_close(xy_stem, votes, ok, half)
+    ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
-    doubles = twin | _second_stalks(
-        pp, kept, supp, measured, votes, ok, z_cap, base_band, sl, cfg
-    )
+    doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
 
 
-def _second_stalks(
-    pp, kept, supp, measured, votes, ok, z_cap, base_band, sl, cfg
-) -> np.ndarray:
+def _second_stalks(measure, kept, supp, measured, votes, ok, cfg) -> np.ndarray:
     """A plant is a probable double when a suppressed peak beside it, nearly as
     strong, is a stalk of its own: its fitted base stands apart from the plant's,
     within half the seed spacing, and it stands continuously from the soil."""
@@ -334,19 +340,7 @@ def _second_stalks(
         if not rivals:
             continue
         r = max(rivals, key=lambda s: s.votes)
-        m = stems.measure_stem(
-            pp,
-            r.x_m,
-            r.y_m,
-            cfg.stalk_diameter_m,
-            z_cap,
-            base_band,
-            cfg.refine_positions,
-            max(0.04, cfg.stalk_diameter_m),
-            0.8 * half,
-            sl.canopy_m,
-            with_height=False,
-        )
+        m = measure(r.x_m, r.y_m, with_height=False)
         d = np.hypot(m.x_m - measured[i].x_m, m.y_m - measured[i].y_m)
         out[i] = (
             0.6 * cfg.stalk_diameter_m <= d < half

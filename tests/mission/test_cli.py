@@ -17,28 +17,30 @@ def survey(*args, cwd=None):
     )
 
 
-def test_field_locate_evaluate_end_to_end(tmp_path):
-    """Generate a field, locate its plants from the plot file, score them."""
-    r = survey(
-        "sitl", "field", "--preset", "tof", "--points", "300000", "-o", tmp_path / "f"
-    )
+@pytest.fixture(scope="module")
+def located(tmp_path_factory):
+    """A generated field (f/) and the plant map `survey locate` made of it (map/)."""
+    d = tmp_path_factory.mktemp("cli")
+    r = survey("sitl", "field", "--preset", "tof", "--points", "300000", "-o", d / "f")
     assert r.returncode == 0, r.stderr
     r = survey(
         "locate",
-        tmp_path / "f" / "cloud.ply",
+        d / "f" / "cloud.ply",
         "--plot",
-        tmp_path / "f" / "plot.geojson",
+        d / "f" / "plot.geojson",
         "-o",
-        tmp_path / "map",
+        d / "map",
     )
     assert r.returncode == 0, r.stderr
-    assert "plants in 5 rows" in r.stdout
+    return d, r.stdout
+
+
+def test_field_locate_evaluate_end_to_end(located):
+    """Generate a field, locate its plants from the plot file, score them."""
+    d, stdout = located
+    assert "plants in 5 rows" in stdout
     r = survey(
-        "evaluate",
-        tmp_path / "map" / "plants.csv",
-        "--truth",
-        tmp_path / "f" / "truth.csv",
-        "--json",
+        "evaluate", d / "map" / "plants.csv", "--truth", d / "f" / "truth.csv", "--json"
     )
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
@@ -47,23 +49,12 @@ def test_field_locate_evaluate_end_to_end(tmp_path):
     )
 
 
-def test_evaluate_geojson_against_truth_csv_with_lat_lon(tmp_path):
+def test_evaluate_geojson_against_truth_csv_with_lat_lon(located, tmp_path):
     """plants.geojson is scored in metres after projecting both to a local frame."""
-    r = survey(
-        "sitl", "field", "--preset", "tof", "--points", "300000", "-o", tmp_path / "f"
-    )
-    r = survey(
-        "locate",
-        tmp_path / "f" / "cloud.ply",
-        "--plot",
-        tmp_path / "f" / "plot.geojson",
-        "-o",
-        tmp_path / "m",
-    )
-    assert r.returncode == 0, r.stderr
+    d, _ = located
     from processing.georef import enu_to_wgs84
 
-    t = np.genfromtxt(tmp_path / "f" / "truth.csv", delimiter=",", names=True)
+    t = np.genfromtxt(d / "f" / "truth.csv", delimiter=",", names=True)
     ll = enu_to_wgs84(
         np.column_stack([t["x"], t["y"], t["z"]]), (38.9412, -92.3190, 240.0)
     )
@@ -86,7 +77,7 @@ def test_evaluate_geojson_against_truth_csv_with_lat_lon(tmp_path):
     )
     r = survey(
         "evaluate",
-        tmp_path / "m" / "plants.geojson",
+        d / "map" / "plants.geojson",
         "--truth",
         tmp_path / "truth.geojson",
         "--json",
