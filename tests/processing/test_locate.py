@@ -146,3 +146,27 @@ def test_stage_writes_the_plant_map(tmp_path, tof_small):
     assert s["stand_density_plants_per_ha"] > 50_000
     assert out["report"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list((tmp_path / "map").glob(".*"))  # no temporary files left
+
+
+@pytest.mark.parametrize(
+    "name,rot",
+    [
+        ("y down, as COLMAP", [[1, 0, 0], [0, 0, 1], [0, -1, 0]]),
+        ("upside down", [[1, 0, 0], [0, -1, 0], [0, 0, -1]]),
+    ],
+)
+def test_any_up_axis(cloud1_small, name, rot):
+    """An SfM cloud's up can be any axis: the soil and the plants tell which."""
+    fld, sc = cloud1_small
+    r = np.array(rot, dtype=float)
+    truth = []
+    for t in sc.truth:
+        x, y, z = r @ np.array([t["x"], t["y"], t["z"]])
+        truth.append({**t, "x": x, "y": y, "z": z})
+    pm = locate(PointCloud(sc.xyz @ r.T), _cfg(fld.spec))
+    s = fld.spec
+    score = score_map(
+        pm.plants, truth, s.seed_spacing_m / 2 * s.units_per_m, s.units_per_m
+    )
+    assert score.found >= 0.95 and score.precision >= 0.9, name
+    assert abs(pm.frame.units_per_m / s.units_per_m - 1) < 0.01
