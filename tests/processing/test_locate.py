@@ -170,3 +170,38 @@ def test_any_up_axis(cloud1_small, name, rot):
     )
     assert score.found >= 0.95 and score.precision >= 0.9, name
     assert abs(pm.frame.units_per_m / s.units_per_m - 1) < 0.01
+
+
+def test_las_in_utm_gives_lat_lon(tmp_path, tof_small):
+    """A LAS cloud in a projected CRS (UTM 15N): plants come out in WGS84."""
+    import pyproj
+
+    from processing.cloud import GeoReference
+    from processing.cloud_io import write_cloud
+    from processing.georef import enu_to_wgs84
+    from sitl.field_io import DEFAULT_HOME
+
+    fld, sc = tof_small
+    to_utm = pyproj.Transformer.from_crs(4326, 32615, always_xy=True)
+    ll = enu_to_wgs84(sc.xyz, DEFAULT_HOME)
+    e, n = to_utm.transform(ll[:, 1], ll[:, 0])
+    utm = np.column_stack([e, n, ll[:, 2]])
+    geo = GeoReference(crs_wkt=pyproj.CRS.from_epsg(32615).to_wkt())
+    write_cloud(tmp_path / "c.laz", PointCloud(utm, sc.rgb, geo))
+    out = locate_stage.main(
+        _cfg(fld.spec, units="m"), tmp_path / "c.laz", tmp_path / "m"
+    )
+    feats = json.loads(out["plants_geojson"].read_text())["features"]
+    got = np.array([f["geometry"]["coordinates"][::-1] for f in feats])  # lat, lon
+    truth = enu_to_wgs84(
+        np.array([[t["x"], t["y"], t["z"]] for t in sc.truth]), DEFAULT_HOME
+    )
+    m_per_deg = 111_320.0
+    d = np.hypot(
+        (got[:, None, 0] - truth[None, :, 0]) * m_per_deg,
+        (got[:, None, 1] - truth[None, :, 1])
+        * m_per_deg
+        * np.cos(np.radians(DEFAULT_HOME[0])),
+    ).min(axis=1)
+    assert len(feats) >= 0.9 * len(sc.truth)
+    assert np.median(d) < 0.01  # metres
