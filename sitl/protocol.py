@@ -1,0 +1,219 @@
+"""MAVLink as PX4 speaks it: the vehicle's state encoded as the telemetry messages a
+ground station (MAVSDK, QGroundControl) expects, PX4's flight-mode encoding, and the
+local geodesy between the simulator's NED frame and WGS84.
+
+Reads physics state read-only; knows no sockets (the runner owns the link).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.physics import MulticopterLimits, VehicleState, attitude_deg
+from sitl.sensors import GpsReading
+
+EARTH_RADIUS_M = 6_378_137.0
+
+# PX4's main and AUTO sub modes (px4_custom_mode.h)
+_MAIN = {
+    "MANUAL": 1,
+    "ALTCTL": 2,
+    "POSCTL": 3,
+    "AUTO": 4,
+    "ACRO": 5,
+    "OFFBOARD": 6,
+    "STABILIZED": 7,
+}
+_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+
+
+class FlightMode(Enum):
+    """The modes the simulated PX4 flies in, as (main mode, AUTO sub mode)."""
+
+    MANUAL = ("MANUAL", None)
+    POSCTL = ("POSCTL", None)
+    OFFBOARD = ("OFFBOARD", None)
+    READY = ("AUTO", "READY")
+    TAKEOFF = ("AUTO", "TAKEOFF")
+    HOLD = ("AUTO", "LOITER")
+    MISSION = ("AUTO", "MISSION")
+    RETURN = ("AUTO", "RTL")
+    LAND = ("AUTO", "LAND")
+
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode: main mode in byte 2, sub mode in byte 3."""
+        main, sub = self.value
+        return (_MAIN[main] << 16) | ((_AUTO_SUB[sub] if sub else 0) << 24)
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> FlightMode:
+        main = (custom_mode >> 16) & 0xFF
+        sub = (custom_mode >> 24) & 0xFF
+        for m in cls:
+            if m.custom_mode == (main << 16) | (
+                (sub if main == _MAIN["AUTO"] else 0) << 24
+            ):
+                return m
+        raise ValueError(f"no PX4 flight mode with custom_mode {custom_mode:#x}")
+
+
+@dataclass(frozen=True)
+class Home:
+    """The NED origin: home on the ground, WGS84 degrees and metres above mean sea level."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+
+    def to_global(self, ned_m) -> tuple[float, float, float]:
+        """NED metres -> (lat, lon, alt AMSL); a local tangent plane, millimetre-true
+        over the few hundred metres a survey flies."""
+        n, e, d = ned_m
+        lat = self.lat_deg + math.degrees(n / EARTH_RADIUS_M)
+        lon = self.lon_deg + math.degrees(
+            e / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg)))
+        )
+        return lat, lon, self.alt_amsl_m - d
+
+    def to_ned(
+        self, lat_deg: float, lon_deg: float, alt_amsl_m: float
+    ) -> tuple[float, float, float]:
+        n = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
+        e = (
+            math.radians(lon_deg - self.lon_deg)
+            * EARTH_RADIUS_M
+            * math.cos(math.radians(self.lat_deg))
+        )
+        return n, e, self.alt_amsl_m - alt_amsl_m
+
+
+# SYS_STATUS sensor bits a PX4 quadcopter reports present, enabled and healthy
+SENSORS = (
+    mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mav.MAV_SYS_STATUS_SENSOR_GPS
+    | mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mav.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    | mav.MAV_SYS_STATUS_AHRS
+    | mav.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mav.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+
+def heartbeat(state: VehicleState, mode: FlightMode) -> mav.MAVLink_heartbeat_message:
+    base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if state.armed:
+        base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+    if mode.value[0] == "AUTO":
+        base |= (
+            mav.MAV_MODE_FLAG_AUTO_ENABLED
+            | mav.MAV_MODE_FLAG_GUIDED_ENABLED
+            | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        )
+    status = mav.MAV_STATE_ACTIVE if state.armed else mav.MAV_STATE_STANDBY
+    return mav.MAVLink_heartbeat_message(
+        mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode.custom_mode, status, 3
+    )
+
+
+def sys_status(
+    healthy: int, battery_v: float, battery_remaining: float
+) -> mav.MAVLink_sys_status_message:
+    """``healthy``: the sensor bits that are healthy now (a fault clears some)."""
+    return mav.MAVLink_sys_status_message(
+        SENSORS,
+        SENSORS,
+        healthy & SENSORS,
+        250,
+        int(battery_v * 1000),
+        -1,
+        int(round(battery_remaining * 100)),
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
+
+
+def global_position(
+    state: VehicleState, home: Home, gps: GpsReading, time_boot_ms: int
+):
+    lat, lon, alt = home.to_global(gps.position_ned_m)
+    vn, ve, vd = state.velocity_ned_ms
+    return mav.MAVLink_global_position_int_message(
+        time_boot_ms,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        int(round(-gps.position_ned_m[2] * 1000)),
+        int(round(vn * 100)),
+        int(round(ve * 100)),
+        int(round(vd * 100)),
+        int(round(state.yaw_deg * 100)) % 36000,
+    )
+
+
+def attitude(
+    state: VehicleState, wind_ned_ms, lim: MulticopterLimits, time_boot_ms: int
+):
+    roll, pitch = attitude_deg(state, wind_ned_ms, lim)
+    yaw = math.radians(((state.yaw_deg + 180.0) % 360.0) - 180.0)
+    return mav.MAVLink_attitude_message(
+        time_boot_ms, math.radians(roll), math.radians(pitch), yaw, 0.0, 0.0, 0.0
+    )
+
+
+def gps_raw(gps: GpsReading, home: Home, time_usec: int):
+    lat, lon, alt = home.to_global(gps.position_ned_m)
+    eph = int(gps.eph_m * 100)
+    return mav.MAVLink_gps_raw_int_message(
+        time_usec,
+        gps.fix_type,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        eph,
+        eph,
+        0,
+        0,
+        gps.satellites,
+    )
+
+
+def extended_sys_state(state: VehicleState, mode: FlightMode):
+    if state.on_ground:
+        landed = mav.MAV_LANDED_STATE_ON_GROUND
+    elif mode is FlightMode.TAKEOFF:
+        landed = mav.MAV_LANDED_STATE_TAKEOFF
+    elif mode is FlightMode.LAND:
+        landed = mav.MAV_LANDED_STATE_LANDING
+    else:
+        landed = mav.MAV_LANDED_STATE_IN_AIR
+    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_MC, landed)
+
+
+def home_position(home: Home):
+    return mav.MAVLink_home_position_message(
+        int(round(home.lat_deg * 1e7)),
+        int(round(home.lon_deg * 1e7)),
+        int(round(home.alt_amsl_m * 1000)),
+        0.0,
+        0.0,
+        0.0,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+    )
