@@ -202,11 +202,7 @@ def _read_text(path: Path):
     if data.shape[1] >= 6:
         c = data[:, 3:6]
         if np.isfinite(c).all() and c.min() >= 0 and c.max() <= 255:
-            rgb = _colour_u8(
-                [c[:, i] for i in range(3)]
-                if c.max() > 1
-                else [c[:, i] for i in range(3)]
-            )
+            rgb = _colour_u8([c[:, i] for i in range(3)])
     return data[:, :3], rgb, None
 
 

@@ -66,7 +66,6 @@ def summary(pm: PlantMap, config: dict, source: str) -> dict:
     lengths = [r.length_m for r in pm.rows if r.plants]
     mean_len = float(np.mean(lengths)) if lengths else 0.0
     area_ha = n_rows * config["row_spacing_m"] * mean_len / 1e4
-    gaps = [asdict(r) for r in pm.rows]
     return {
         "source": source,
         "method": config.get("method", "voting"),
@@ -81,7 +80,7 @@ def summary(pm: PlantMap, config: dict, source: str) -> dict:
             "angle_in_cloud_deg": round(pm.row_angle_input_deg, 3),
             "spacing_cloud_units": round(pm.measured_row_spacing, 6),
             "spacing_m": round(pm.measured_row_spacing / upm, 5),
-            "per_row": gaps,
+            "per_row": [asdict(r) for r in pm.rows],
         },
         "plants": len(pm.plants),
         "plants_per_row": [r.plants for r in pm.rows],
