@@ -1,38 +1,41 @@
 """`python -m sitl` (also `survey sitl`): the simulator's entry.
 
+python -m sitl [--mavlink udpout:127.0.0.1:14540] [--home LAT,LON,ALT] [--speedup N]
+               [--seed N] [--wind SPEED[,FROM_DEG[,GUST]]] [--fault SPEC ...]
+    the simulated PX4 quadcopter, until Ctrl-C (or --duration of vehicle time)
 python -m sitl field --preset cloud1 [--seed N] [--points N] [--format ply] -o DIR
+    a simulated maize plot as a point cloud, with its truth
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import signal
 import sys
 from pathlib import Path
 
 from sitl.field import PRESETS, make_field
 from sitl.field_cloud import sample_cloud
-from sitl.field_io import write_field
+from sitl.field_io import DEFAULT_HOME, write_field
 
 
-def main(argv: list[str] | None = None) -> int:
+def _field(argv: list[str]) -> int:
     p = argparse.ArgumentParser(
-        prog="sitl", description="The simulated world of the survey system."
+        prog="sitl field",
+        description="A simulated maize plot as a point cloud, with its truth.",
     )
-    sub = p.add_subparsers(dest="command", required=True)
-    f = sub.add_parser(
-        "field", help="a simulated maize plot as a point cloud, with its truth"
-    )
-    f.add_argument("--preset", default="cloud1", choices=sorted(PRESETS))
-    f.add_argument("--seed", type=int, default=0)
-    f.add_argument(
+    p.add_argument("--preset", default="cloud1", choices=sorted(PRESETS))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
         "--points", type=int, help="number of points (default: the preset's)"
     )
-    f.add_argument(
+    p.add_argument(
         "--format",
         default="ply",
         choices=["ply", "las", "laz", "npy", "pcd", "xyz", "csv", "txt"],
     )
-    f.add_argument("-o", "--out", required=True, metavar="DIR")
+    p.add_argument("-o", "--out", required=True, metavar="DIR")
     args = p.parse_args(argv)
     spec = PRESETS[args.preset].with_(seed=args.seed)
     if args.points is not None:
@@ -51,6 +54,175 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in paths.items():
         print(f"  {k}: {v}")
     return 0
+
+
+def _floats(text: str, n_min: int, n_max: int, what: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: {text!r} is not numbers") from None
+    if not n_min <= len(vals) <= n_max or not all(map(math.isfinite, vals)):
+        raise argparse.ArgumentTypeError(f"{what}: {text!r}")
+    return vals
+
+
+def _home(text: str):
+    lat, lon, alt = _floats(text, 3, 3, "--home LAT,LON,ALT")
+    if not (-90 < lat < 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(
+            f"--home {text!r}: latitude or longitude out of range"
+        )
+    return lat, lon, alt
+
+
+def _speedup(text: str) -> float:
+    if text == "max":
+        return math.inf
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--speedup {text!r}: a number or max"
+        ) from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError("--speedup must be positive")
+    return v
+
+
+def _vehicle_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="sitl",
+        description="The simulated PX4 quadcopter: MAVLink 2 over UDP, as PX4's SITL "
+        "speaks it. `sitl field --help` for simulated point clouds.",
+    )
+    p.add_argument(
+        "--mavlink",
+        default="udpout:127.0.0.1:14540",
+        metavar="ADDRESS",
+        help="udpout:HOST:PORT (send there, as PX4 SITL does; default "
+        "%(default)s) or udpin:HOST:PORT (listen)",
+    )
+    p.add_argument(
+        "--home",
+        type=_home,
+        default=DEFAULT_HOME,
+        metavar="LAT,LON,ALT",
+        help="where the vehicle stands, WGS84 degrees and metres AMSL",
+    )
+    p.add_argument(
+        "--speedup",
+        type=_speedup,
+        default=1.0,
+        metavar="N",
+        help="run N times faster than real time (max: as fast as possible)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="for wind and GPS noise")
+    p.add_argument(
+        "--wind",
+        default="0",
+        metavar="SPEED[,FROM_DEG[,GUST]]",
+        help="mean wind m/s, the direction it comes from, gust m/s",
+    )
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="gps-loss@T, link-loss@T:D, battery-low@T, battery-critical@T, "
+        "gust@T:D[:MS], reject:COMMAND, mission-upload-fail (repeatable)",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a PX4 parameter at boot (repeatable)",
+    )
+    p.add_argument(
+        "--gps-warmup",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="vehicle seconds before the first GPS fix (default 5)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="stop after S seconds of vehicle time",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no console log")
+    return p
+
+
+def _vehicle(argv: list[str]) -> int:
+    from sitl.autopilot import Autopilot, VehicleConfig
+    from sitl.clock import SimClock
+    from sitl.faults import FaultError, Faults
+    from sitl.link import LinkError, UdpLink
+    from sitl.protocol import Home
+    from sitl.runner import Simulator
+
+    p = _vehicle_parser()
+    a = p.parse_args(argv)
+    try:
+        wind = _floats(a.wind, 1, 3, "--wind SPEED[,FROM_DEG[,GUST]]") + [0.0, 0.0]
+        faults = Faults.parse(a.fault)
+    except (argparse.ArgumentTypeError, FaultError) as e:
+        p.error(str(e))
+    if a.gps_warmup < 0:
+        p.error("--gps-warmup must not be negative")
+    cfg = VehicleConfig(
+        home=Home(*a.home),
+        seed=a.seed,
+        wind_ms=wind[0],
+        wind_from_deg=wind[1],
+        gust_ms=wind[2],
+        gps_warmup_s=a.gps_warmup,
+        faults=faults,
+    )
+    ap = Autopilot(cfg)
+    for kv in a.param:
+        name, _, value = kv.partition("=")
+        if name not in ap.params.values:
+            p.error(f"--param {kv!r}: no parameter {name!r}")
+        try:
+            ap.params.values[name] = float(value)
+        except ValueError:
+            p.error(f"--param {kv!r}: {value!r} is not a number")
+    ap._limits = ap._limits_from_params()
+    try:
+        link = UdpLink(a.mavlink)
+    except LinkError as e:
+        print(f"sitl: error: {e}", file=sys.stderr)
+        return 2
+    sim = Simulator(
+        ap, link, SimClock(cfg.dt_s, a.speedup), log=None if a.quiet else print
+    )
+    stopping = []
+    signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
+    if not a.quiet:
+        print(
+            f"sitl: PX4-like quadcopter at {a.home[0]:.6f},{a.home[1]:.6f},"
+            f"{a.home[2]:.1f}; MAVLink 2 to {a.mavlink}; speedup {a.speedup:g}",
+            flush=True,
+        )
+    try:
+        sim.run(a.duration, stop=lambda: bool(stopping))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "field":
+        return _field(argv[1:])
+    if argv and argv[0] == "vehicle":
+        argv = argv[1:]
+    return _vehicle(argv)
 
 
 if __name__ == "__main__":

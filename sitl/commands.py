@@ -40,9 +40,14 @@ TEMP = mav.MAV_RESULT_TEMPORARILY_REJECTED
 UNSUPPORTED = mav.MAV_RESULT_UNSUPPORTED
 
 
+def as_int(x: float, default: int = 0) -> int:
+    """A command param as an integer; MAVSDK sends NaN for "not used"."""
+    return default if x is None or not math.isfinite(x) else int(x)
+
+
 def _mode_from(p2: float, p3: float) -> FlightMode | None:
     """DO_SET_MODE's param2 (PX4 main mode) and param3 (sub mode) as a flight mode."""
-    main, sub = int(p2), int(p3)
+    main, sub = as_int(p2), as_int(p3)
     try:
         return FlightMode.from_custom_mode((main << 16) | (sub << 24))
     except ValueError:
@@ -63,7 +68,7 @@ def judge(
             if not (status.healthy and status.gps_fix and status.on_ground):
                 return DENIED, None  # pre-arm checks fail
             return A, Action("arm")
-        if airborne and int(p[1]) != FORCE_DISARM:
+        if airborne and as_int(p[1]) != FORCE_DISARM:
             return DENIED, None
         return A, Action("disarm")
     if command == mav.MAV_CMD_NAV_TAKEOFF:
@@ -78,7 +83,9 @@ def judge(
     if command == mav.MAV_CMD_MISSION_START:
         if status.mission_items == 0:
             return DENIED, None
-        return A, Action("set_mode", {"mode": FlightMode.MISSION, "first": int(p[0])})
+        return A, Action(
+            "set_mode", {"mode": FlightMode.MISSION, "first": as_int(p[0], -1)}
+        )
     if command == mav.MAV_CMD_DO_SET_MODE:
         mode = _mode_from(p[1], p[2])
         if mode is None:
@@ -120,10 +127,10 @@ def judge(
     if command == mav.MAV_CMD_DO_CHANGE_SPEED:
         return A, Action("speed", {"speed_ms": p[1]})
     if command == mav.MAV_CMD_REQUEST_MESSAGE:
-        return A, Action("request_message", {"message_id": int(p[0])})
+        return A, Action("request_message", {"message_id": as_int(p[0], -1)})
     if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
         return A, Action(
-            "message_interval", {"message_id": int(p[0]), "interval_us": p[1]}
+            "message_interval", {"message_id": as_int(p[0], -1), "interval_us": p[1]}
         )
     return UNSUPPORTED, None  # video capture included: this vehicle has no camera yet
 

@@ -92,6 +92,9 @@ class MissionStore:
     plans: dict[int, list[Item]] = field(default_factory=lambda: {t: [] for t in TYPES})
     current_seq: int = 0
     fail_uploads: bool = False  # the `mission-upload-fail` fault
+    state: int = (
+        mav.MISSION_STATE_NOT_STARTED
+    )  # of the mission, as the navigator runs it
     _upload: _Upload | None = None
     _last_request: object = None
 
@@ -102,6 +105,14 @@ class MissionStore:
     def pending(self):
         """The request to re-send if the client has not answered in time."""
         return self._last_request if self._upload is not None else None
+
+    def cancel_upload(self):
+        """Give up an upload the client stopped answering (PX4: the plan on board
+        stays as it was)."""
+        up, self._upload = self._upload, None
+        return self._ack(
+            up.sender, mav.MAV_MISSION_OPERATION_CANCELLED, up.mission_type
+        )
 
     def handle(self, m, sender: tuple[int, int]) -> list:
         kind = m.get_type()
@@ -140,7 +151,10 @@ class MissionStore:
         return []  # MISSION_ACK of a download, and anything else: nothing to say
 
     def current_message(self) -> mav.MAVLink_mission_current_message:
-        return mav.MAVLink_mission_current_message(self.current_seq, len(self.mission))
+        state = self.state if self.mission else mav.MISSION_STATE_NO_MISSION
+        return mav.MAVLink_mission_current_message(
+            self.current_seq, len(self.mission), state, 0
+        )
 
     def _ack(self, sender, result: int, mtype: int):
         return mav.MAVLink_mission_ack_message(sender[0], sender[1], result, mtype)
@@ -180,5 +194,6 @@ class MissionStore:
         self.plans[up.mission_type] = up.items
         if up.mission_type == mav.MAV_MISSION_TYPE_MISSION:
             self.current_seq = 0
+            self.state = mav.MISSION_STATE_NOT_STARTED
         self._upload = None
         return [self._ack(sender, mav.MAV_MISSION_ACCEPTED, up.mission_type)]

@@ -54,6 +54,7 @@ class Setpoint:
     velocity_ned_ms: tuple[float, float, float] | None = None
     speed_ms: float = 5.0
     yaw_deg: float | None = None
+    max_descent_ms: float | None = None  # a slower descent (landing)
 
 
 def _desired_velocity(
@@ -74,7 +75,10 @@ def _desired_velocity(
                 math.sqrt(2 * 0.8 * lim.max_accel_ms2 * h),
             )
             v[:2] = err[:2] / h * speed
-        vz_cap = lim.max_descent_ms if err[2] > 0 else lim.max_climb_ms
+        down = lim.max_descent_ms
+        if sp.max_descent_ms is not None:
+            down = min(down, sp.max_descent_ms)
+        vz_cap = down if err[2] > 0 else lim.max_climb_ms
         v[2] = math.copysign(
             min(vz_cap, math.sqrt(2 * 0.8 * lim.max_accel_ms2 * abs(err[2]))), err[2]
         )
@@ -83,6 +87,29 @@ def _desired_velocity(
         v[:2] *= lim.max_speed_h_ms / h
     v[2] = float(np.clip(v[2], -lim.max_climb_ms, lim.max_descent_ms))
     return v
+
+
+def _fall(state: VehicleState, dt: float) -> VehicleState:
+    vn, ve, vd = state.velocity_ned_ms
+    vd1 = vd + G_MS2 * dt
+    n, e, d = state.position_ned_m
+    d1 = d + 0.5 * (vd + vd1) * dt
+    if d1 >= 0.0:
+        return replace(
+            state,
+            time_s=state.time_s + dt,
+            position_ned_m=(n, e, 0.0),
+            velocity_ned_ms=(0.0, 0.0, 0.0),
+            accel_ned_ms2=(0.0, 0.0, 0.0),
+            on_ground=True,
+        )
+    return replace(
+        state,
+        time_s=state.time_s + dt,
+        position_ned_m=(n + vn * dt, e + ve * dt, d1),
+        velocity_ned_ms=(vn, ve, vd1),
+        accel_ned_ms2=(0.0, 0.0, G_MS2),
+    )
 
 
 def _turn(yaw_deg: float, target_deg: float | None, max_step_deg: float) -> float:
@@ -114,14 +141,27 @@ def step(
     if dt <= 0:
         raise ValueError("dt must be positive")
     if not state.armed:
+        if state.on_ground:
+            return replace(
+                state,
+                time_s=state.time_s + dt,
+                velocity_ned_ms=(0.0, 0.0, 0.0),
+                accel_ned_ms2=(0.0, 0.0, 0.0),
+            )
+        return _fall(state, dt)  # disarmed in the air: no thrust
+    v0 = np.array(state.velocity_ned_ms)
+    want = _desired_velocity(state, sp, lim)
+    if state.on_ground and want[2] >= -0.1:  # resting on its feet: it does not slide
         return replace(
             state,
             time_s=state.time_s + dt,
             velocity_ned_ms=(0.0, 0.0, 0.0),
             accel_ned_ms2=(0.0, 0.0, 0.0),
+            yaw_deg=state.yaw_deg,
+            energy_used_wh=state.energy_used_wh
+            + power_w((0.0, 0.0, 0.0), wind_ned_ms, lim) * 0.15 * dt / 3600.0,
         )
-    v0 = np.array(state.velocity_ned_ms)
-    dv = _desired_velocity(state, sp, lim) - v0
+    dv = want - v0
     dv_max = lim.max_accel_ms2 * dt
     n = float(np.linalg.norm(dv))
     if n > dv_max:

@@ -29,6 +29,8 @@ _MAIN = {
     "STABILIZED": 7,
 }
 _AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+_POSCTL_SUB = {"ORBIT": 1}  # PX4 flies DO_ORBIT as a POSCTL sub mode
+_SUBS = {"AUTO": _AUTO_SUB, "POSCTL": _POSCTL_SUB}
 
 
 class FlightMode(Enum):
@@ -36,6 +38,7 @@ class FlightMode(Enum):
 
     MANUAL = ("MANUAL", None)
     POSCTL = ("POSCTL", None)
+    ORBIT = ("POSCTL", "ORBIT")
     OFFBOARD = ("OFFBOARD", None)
     READY = ("AUTO", "READY")
     TAKEOFF = ("AUTO", "TAKEOFF")
@@ -48,16 +51,17 @@ class FlightMode(Enum):
     def custom_mode(self) -> int:
         """HEARTBEAT.custom_mode: main mode in byte 2, sub mode in byte 3."""
         main, sub = self.value
-        return (_MAIN[main] << 16) | ((_AUTO_SUB[sub] if sub else 0) << 24)
+        return (_MAIN[main] << 16) | ((_SUBS[main][sub] if sub else 0) << 24)
 
     @classmethod
     def from_custom_mode(cls, custom_mode: int) -> FlightMode:
         main = (custom_mode >> 16) & 0xFF
         sub = (custom_mode >> 24) & 0xFF
         for m in cls:
-            if m.custom_mode == (main << 16) | (
-                (sub if main == _MAIN["AUTO"] else 0) << 24
-            ):
+            if m.custom_mode == (main << 16) | (sub << 24):
+                return m
+        for m in cls:  # a sub mode we do not fly: the main mode's own
+            if m.custom_mode == main << 16:
                 return m
         raise ValueError(f"no PX4 flight mode with custom_mode {custom_mode:#x}")
 
@@ -147,17 +151,17 @@ def sys_status(
     )
 
 
-def global_position(
-    state: VehicleState, home: Home, gps: GpsReading, time_boot_ms: int
-):
-    lat, lon, alt = home.to_global(gps.position_ned_m)
+def global_position(state: VehicleState, home: Home, est_ned_m, time_boot_ms: int):
+    """GLOBAL_POSITION_INT from the position estimate (``est_ned_m``, NED about the
+    origin ``home``); relative altitude above the origin."""
+    lat, lon, alt = home.to_global(est_ned_m)
     vn, ve, vd = state.velocity_ned_ms
     return mav.MAVLink_global_position_int_message(
         time_boot_ms,
         int(round(lat * 1e7)),
         int(round(lon * 1e7)),
         int(round(alt * 1000)),
-        int(round(-gps.position_ned_m[2] * 1000)),
+        int(round(-est_ned_m[2] * 1000)),
         int(round(vn * 100)),
         int(round(ve * 100)),
         int(round(vd * 100)),
@@ -204,16 +208,130 @@ def extended_sys_state(state: VehicleState, mode: FlightMode):
     return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_MC, landed)
 
 
-def home_position(home: Home):
+def home_position(origin: Home, home_ned_m, time_usec: int):
+    """HOME_POSITION: home (set at arming) in WGS84 and in the local NED frame."""
+    lat, lon, alt = origin.to_global(home_ned_m)
     return mav.MAVLink_home_position_message(
-        int(round(home.lat_deg * 1e7)),
-        int(round(home.lon_deg * 1e7)),
-        int(round(home.alt_amsl_m * 1000)),
-        0.0,
-        0.0,
-        0.0,
+        int(round(lat * 1e7)),
+        int(round(lon * 1e7)),
+        int(round(alt * 1000)),
+        *(float(x) for x in home_ned_m),
         [1.0, 0.0, 0.0, 0.0],
         0.0,
         0.0,
         0.0,
+        time_usec,
     )
+
+
+def local_position(state: VehicleState, est_ned_m, time_boot_ms: int):
+    """LOCAL_POSITION_NED: the estimate about the NED origin (home on the ground)."""
+    return mav.MAVLink_local_position_ned_message(
+        time_boot_ms, *(float(x) for x in est_ned_m), *state.velocity_ned_ms
+    )
+
+
+def attitude_quaternion(
+    state: VehicleState, wind_ned_ms, lim: MulticopterLimits, time_boot_ms: int
+):
+    roll, pitch = (math.radians(a) for a in attitude_deg(state, wind_ned_ms, lim))
+    yaw = math.radians(state.yaw_deg)
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    q = (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+    return mav.MAVLink_attitude_quaternion_message(
+        time_boot_ms, *q, 0.0, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0]
+    )
+
+
+CELLS = 4  # a 4S pack
+
+
+def cell_voltage(remaining: float) -> float:
+    """A LiPo cell's resting voltage by charge left (3.5 V empty, 4.2 V full)."""
+    r = min(max(remaining, 0.0), 1.0)
+    return 3.5 + 0.55 * r + 0.15 * r**3
+
+
+def battery_status(remaining: float, current_a: float, used_wh: float):
+    cell_mv = int(round(cell_voltage(remaining) * 1000))
+    return mav.MAVLink_battery_status_message(
+        0,
+        mav.MAV_BATTERY_FUNCTION_ALL,
+        mav.MAV_BATTERY_TYPE_LIPO,
+        2500,  # cdegC
+        [cell_mv] * CELLS + [65535] * 6,
+        int(round(current_a * 100)),
+        -1,
+        int(round(used_wh * 36)),  # hJ
+        int(round(remaining * 100)),
+        0,
+        mav.MAV_BATTERY_CHARGE_STATE_OK,
+        [0, 0, 0, 0],
+        0,
+        0,
+    )
+
+
+def system_time(time_unix_usec: int, time_boot_ms: int):
+    return mav.MAVLink_system_time_message(time_unix_usec, time_boot_ms)
+
+
+def vfr_hud(state: VehicleState, est_ned_m, home: Home, wind_ned_ms, throttle: int):
+    vn, ve, vd = state.velocity_ned_ms
+    air = math.hypot(vn - wind_ned_ms[0], ve - wind_ned_ms[1])
+    return mav.MAVLink_vfr_hud_message(
+        air,
+        math.hypot(vn, ve),
+        int(round(state.yaw_deg)) % 360,
+        throttle,
+        home.alt_amsl_m - float(est_ned_m[2]),
+        -vd,
+    )
+
+
+def statustext(severity: int, text: str):
+    return mav.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0)
+
+
+# What this autopilot declares it speaks (AUTOPILOT_VERSION.capabilities)
+CAPABILITIES = (
+    mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+PX4_VERSION = (1, 15, 0)
+
+
+def autopilot_version(uid: int):
+    major, minor, patch = PX4_VERSION
+    sw = (major << 24) | (minor << 16) | (patch << 8) | 255  # 255: a release
+    return mav.MAVLink_autopilot_version_message(
+        CAPABILITIES,
+        sw,
+        sw,
+        0,
+        0,
+        [0] * 8,
+        [0] * 8,
+        [0] * 8,
+        0x26AC,  # PX4's SITL vendor and product ids
+        0x0010,
+        uid,
+        [0] * 18,
+    )
+
+
+def mission_current(seq: int, total: int, state: int):
+    return mav.MAVLink_mission_current_message(seq, total, state, 0)

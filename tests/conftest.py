@@ -29,3 +29,82 @@ def field_dir(tmp_path_factory, cloud1_small):
     d = tmp_path_factory.mktemp("field")
     write_field(d, *cloud1_small)
     return d
+
+
+# --- the simulated vehicle over a real UDP link ---------------------------------------
+
+
+def free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Vehicle:
+    """A `python -m sitl` process sending MAVLink to 127.0.0.1:port."""
+
+    def __init__(self, args, log_path, speedup):
+        import subprocess
+        import sys
+
+        self.port = free_udp_port()
+        self.log_path = log_path
+        self._log = open(log_path, "w")
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl",
+            "--mavlink",
+            f"udpout:127.0.0.1:{self.port}",
+        ]
+        self.proc = subprocess.Popen(
+            [*cmd, "--speedup", str(speedup), *args],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+        )
+
+    @property
+    def url(self) -> str:
+        return f"udpin://127.0.0.1:{self.port}"
+
+    def log(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text()
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except Exception:
+                self.proc.kill()
+        self._log.close()
+
+
+@pytest.fixture
+def sitl_vehicle(tmp_path, request):
+    """Start simulated vehicles: ``sitl_vehicle("--fault", "gps-loss@30")``; each
+    stops at the end of the test, and its console log is printed when it failed."""
+    started = []
+
+    def start(*args, speedup=10):
+        v = Vehicle(list(args), tmp_path / f"sitl{len(started)}.log", speedup)
+        started.append(v)
+        return v
+
+    yield start
+    for v in started:
+        v.stop()
+        rep = getattr(request.node, "rep_call", None)
+        if rep is not None and rep.failed:
+            print(f"--- sitl log ({' '.join(v.proc.args[3:])}) ---\n{v.log()}")
+
+
+@pytest.hookimpl(tryfirst=True, hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)

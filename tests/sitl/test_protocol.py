@@ -71,7 +71,7 @@ def test_global_position_carries_the_gps_position_and_velocity():
         armed=True,
     )
     gps = GpsReading((10.0, 5.0, -20.0), GPS_FIX_3D, 14, 0.6)
-    m = wire(global_position(s, HOME, gps, 1234))
+    m = wire(global_position(s, HOME, gps.position_ned_m, 1234))
     lat, lon, alt = HOME.to_global((10, 5, -20))
     assert m.lat == round(lat * 1e7) and m.lon == round(lon * 1e7)
     assert m.relative_alt == 20000 and m.alt == round(alt * 1000)
@@ -99,8 +99,13 @@ def test_landed_state_and_home():
         wire(extended_sys_state(flying, FlightMode.LAND)).landed_state
         == mav.MAV_LANDED_STATE_LANDING
     )
-    h = wire(home_position(HOME))
+    h = wire(home_position(HOME, (0.0, 0.0, 0.0), 0))
     assert h.latitude == round(HOME.lat_deg * 1e7) and h.altitude == 240000
+    moved = wire(home_position(HOME, (3.0, -4.0, 0.0), 0))
+    assert (moved.x, moved.y) == (3.0, -4.0)
+    assert HOME.to_ned(moved.latitude / 1e7, moved.longitude / 1e7, 240.0)[:2] == (
+        pytest.approx((3.0, -4.0), abs=0.02)
+    )
 
 
 def test_attitude_reports_heading_and_tilt_against_the_wind():
