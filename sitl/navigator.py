@@ -275,7 +275,7 @@ class Navigator:
                 if not done:
                     return sp, events
             else:
-                self._do_item(it, events)
+                self._do_item(it, est, events)
             self._advance(events)
         return self._goto(est, self.target_ned_m), events
 
@@ -307,13 +307,12 @@ class Navigator:
             nxt += 1
         return nxt if nxt != st.current_seq + 1 else None
 
-    def _do_item(self, it: Item, events: list[Event]) -> None:
+    def _do_item(self, it: Item, est: VehicleState, events: list[Event]) -> None:
         c = it.command
         if c == mav.MAV_CMD_DO_SET_ROI_LOCATION or (
             c == mav.MAV_CMD_DO_SET_ROI and int(it.param1) == mav.MAV_ROI_LOCATION
         ):
-            n, e, _ = self.origin.to_ned(it.x / 1e7, it.y / 1e7, self.origin.alt_amsl_m)
-            self.roi_ned_m = (n, e, self.origin.alt_amsl_m - it.z)
+            self.roi_ned_m = self.item_ned(it, est)  # in the item's altitude frame
         elif c == mav.MAV_CMD_DO_SET_ROI_NONE or c == mav.MAV_CMD_DO_SET_ROI:
             self.roi_ned_m = None
         elif c == mav.MAV_CMD_DO_CHANGE_SPEED:

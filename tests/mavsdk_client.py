@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import time
 from dataclasses import dataclass, field
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
@@ -65,6 +67,7 @@ def item(seq, command, lat=0.0, lon=0.0, alt=0.0, p=(0.0, 0.0, 0.0, math.nan)):
 @dataclass
 class Sample:
     wall_s: float
+    time_boot_ms: int
     lat: float
     lon: float
     rel_alt_m: float
@@ -93,6 +96,7 @@ class Ground:
         self.telemetry = TelemetryAsync(system)
         self.param = ParamAsync(system)
         self.mission = MissionRawAsync(system)
+        self.direct = MavlinkDirectAsync(system)
         self.rec = Recorder()
         self._tasks: list[asyncio.Task] = []
 
@@ -129,15 +133,19 @@ class Ground:
         return self.rec
 
     async def _positions(self):
-        async for p in self.telemetry.subscribe_position():
+        """GLOBAL_POSITION_INT as sent: position and heading of one instant."""
+        async for m in self.direct.subscribe_message("GLOBAL_POSITION_INT"):
+            f = json.loads(m.fields_json)
             r = self.rec
+            hdg = None if f["hdg"] == 65535 else f["hdg"] / 100.0
             r.samples.append(
                 Sample(
                     time.monotonic(),
-                    p.latitude_deg,
-                    p.longitude_deg,
-                    p.relative_altitude_m,
-                    r.heading,
+                    f["time_boot_ms"],
+                    f["lat"] / 1e7,
+                    f["lon"] / 1e7,
+                    f["relative_alt"] / 1000.0,
+                    hdg,
                     r.mode,
                     r.armed,
                 )
