@@ -324,8 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", action="store_true")
 
+    from mission.cli_flight import add_parsers
+
+    add_parsers(sub)
     sub.add_parser(
-        "sitl", help="the simulator (python -m sitl): simulated fields", add_help=False
+        "sitl",
+        help="the simulator (python -m sitl): the vehicle; `sitl field`: simulated fields",
+        add_help=False,
     )
     return p
 
@@ -350,6 +355,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_locate(args)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command in ("plan", "plot"):
+            from mission import cli_flight
+
+            cmd = cli_flight.cmd_plan if args.command == "plan" else cli_flight.cmd_plot
+            return cmd(args, UserError)
         return cmd_sitl(args, rest)
     except (UserError, ProcessingError, PlotError) as exc:
         print(f"survey: error: {exc}", file=sys.stderr)

@@ -32,6 +32,7 @@ class Plot:
     row_azimuth_deg: float | None = None
     rows: int | None = None
     planted: str | None = None
+    crop_height_m: float | None = None  # the tallest the crop will be (planning)
 
     @property
     def centre_lat_lon_deg(self) -> tuple[float, float]:
@@ -122,6 +123,7 @@ def parse_plot(data: dict, source: str = "plot") -> Plot:
         else None,
         rows=int(props["rows"]) if props.get("rows") is not None else None,
         planted=props.get("planted"),
+        crop_height_m=_crop_height(props, source),
         **values,
     )
     if not 1.0 <= plot.area_m2 <= 1e6:
@@ -129,6 +131,21 @@ def parse_plot(data: dict, source: str = "plot") -> Plot:
             f"{source}: plot area {plot.area_m2:.1f} m² is outside 1 m²..100 ha"
         )
     return plot
+
+
+def _crop_height(props: dict, source: str) -> float | None:
+    v = props.get("crop_height_m")
+    if v is None:
+        return None
+    try:
+        h = float(v)
+    except (TypeError, ValueError):
+        raise PlotError(
+            f"{source}: property crop_height_m is not a number: {v!r}"
+        ) from None
+    if not 0.05 <= h <= 6.0:
+        raise PlotError(f"{source}: crop_height_m = {h} is outside 0.05..6 m")
+    return h
 
 
 def read_plot(path: str | Path) -> Plot:
@@ -152,7 +169,7 @@ def plot_geojson(plot: Plot) -> dict:
         "seed_spacing_m": plot.seed_spacing_m,
         "stalk_diameter_m": plot.stalk_diameter_m,
     }
-    for k in ("row_azimuth_deg", "rows", "planted"):
+    for k in ("row_azimuth_deg", "rows", "planted", "crop_height_m"):
         if getattr(plot, k) is not None:
             props[k] = getattr(plot, k)
     return {

@@ -209,16 +209,20 @@ class Autopilot(GroundMessages):
             self.home_set = True
             self.nav.on_arm(self.estimate)  # home where the vehicle stands
             out.append(self.encode(mav.MAVLINK_MSG_ID_HOME_POSITION))
-        for kind, frac in (("battery-low", 0.15), ("battery-critical", 0.07)):
-            if kind not in self.t.bat_fault_done and self.cfg.faults.active(kind, t):
-                self.t.bat_fault_done.add(kind)
-                thr = self.params[
-                    "BAT_LOW_THR" if kind == "battery-low" else "BAT_CRIT_THR"
-                ]
-                used = (1.0 - (thr or frac) + 0.01) * self._limits.battery_wh
-                self.state = replace(
-                    self.state, energy_used_wh=max(self.state.energy_used_wh, used)
-                )
+        for kind in ("battery-low", "battery-critical", "battery"):
+            f = self.cfg.faults.active(kind, t)
+            if kind in self.t.bat_fault_done or f is None:
+                continue
+            self.t.bat_fault_done.add(kind)
+            if kind == "battery":
+                left = f.value / 100.0
+            else:
+                thr = "BAT_LOW_THR" if kind == "battery-low" else "BAT_CRIT_THR"
+                left = self.params[thr] - 0.01
+            used = (1.0 - left) * self._limits.battery_wh
+            self.state = replace(
+                self.state, energy_used_wh=max(self.state.energy_used_wh, used)
+            )
 
     # --- failsafes, as PX4 acts ------------------------------------------------------
 

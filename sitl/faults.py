@@ -4,6 +4,7 @@
     link-loss@T:D         the data link drops both ways from T for D s
     battery-low@T         the pack reads just under BAT_LOW_THR at T s
     battery-critical@T    ... just under BAT_CRIT_THR
+    battery@T:PCT         the pack reads PCT % at T s (drains on from there)
     gust@T:D[:MS]         gusts of MS m/s (default 6) from T for D s
     reject:COMMAND        the vehicle denies COMMAND (MAV_CMD name, short name or id)
     mission-upload-fail   every mission upload is answered MAV_MISSION_ERROR
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mav
 
-TIMED = ("gps-loss", "link-loss", "battery-low", "battery-critical", "gust")
+TIMED = ("gps-loss", "link-loss", "battery-low", "battery-critical", "battery", "gust")
 NEEDS_DURATION = ("link-loss", "gust")
 
 # short names a user may give to reject:, for the commands a survey sends
@@ -91,11 +92,19 @@ def parse_fault(spec: str) -> Fault:
     if kind not in TIMED or not at:
         raise FaultError(
             f"unknown fault {spec!r} (expected one of: gps-loss@T, link-loss@T:D, "
-            "battery-low@T, battery-critical@T, gust@T:D[:MS], reject:COMMAND, "
+            "battery-low@T, battery-critical@T, battery@T:PCT, gust@T:D[:MS], "
+            "reject:COMMAND, "
             "mission-upload-fail)"
         )
     parts = rest.split(":")
     t = _number(parts[0], "time", spec)
+    if kind == "battery":
+        if len(parts) != 2:
+            raise FaultError(f"{spec}: battery needs a level, battery@T:PCT")
+        pct = _number(parts[1], "level", spec)
+        if pct > 100:
+            raise FaultError(f"{spec}: level must be 0..100 %")
+        return Fault(kind, t, value=pct)
     if kind in NEEDS_DURATION:
         if len(parts) < 2:
             raise FaultError(f"{spec}: {kind} needs a duration, {kind}@T:D")

@@ -15,6 +15,7 @@ def test_timed_faults_and_their_windows():
     assert f.active("link-loss", 60.0) is None
     assert f.active("gust", 7.0).value == 8.0
     assert f.active("battery-low", 12.5) and not f.upload_fails
+    assert Faults.parse(["battery@10:22"]).active("battery", 11).value == 22.0
 
 
 def test_reject_by_short_name_full_name_or_number():
@@ -37,6 +38,8 @@ def test_reject_by_short_name_full_name_or_number():
         ("battery-low@3:4", "takes a time only"),
         ("reject:FLY_TO_MOON", "no such MAVLink command"),
         ("wind@3", "unknown fault"),
+        ("battery@3", "needs a level"),
+        ("battery@3:120", "0..100"),
     ],
 )
 def test_bad_specs_say_what_is_wrong(spec, words):

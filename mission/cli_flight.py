@@ -1,0 +1,171 @@
+"""`survey plan` and `survey plot`: the flight half of the command line."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+
+from mission.camera import CAMERAS, VEHICLES
+
+
+def add_parsers(sub) -> None:
+    pl = sub.add_parser(
+        "plan", help="plan the orbit over a plot; write a QGroundControl .plan"
+    )
+    pl.add_argument("plot", help="plot GeoJSON")
+    pl.add_argument(
+        "-o",
+        "--out",
+        metavar="PLAN.plan",
+        help="where to write the plan (default: flightplans/NAME.plan)",
+    )
+    _orbit_options(pl)
+    fl = sub.add_parser("plot", help="fly the survey of a plot (MAVSDK), log it, land")
+    fl.add_argument("plot", help="plot GeoJSON")
+    fl.add_argument(
+        "--connect",
+        default="udpin://0.0.0.0:14540",
+        metavar="URL",
+        help="udpin://, udpout://, tcpout:// or serial:// (default %(default)s)",
+    )
+    fl.add_argument("-o", "--out", required=True, metavar="SURVEY_DIR")
+    fl.add_argument("--connect-timeout", type=float, default=30.0, metavar="S")
+    _orbit_options(fl)
+
+
+def _orbit_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--camera",
+        default="sitl",
+        choices=sorted(CAMERAS),
+        help="camera model (default %(default)s: the simulator's)",
+    )
+    p.add_argument(
+        "--vehicle",
+        default="sitl",
+        choices=sorted(VEHICLES),
+        help="airframe for speeds and battery (default %(default)s)",
+    )
+    p.add_argument(
+        "--elevation",
+        type=float,
+        default=45.0,
+        metavar="DEG",
+        help="camera ray to the plot centre below the horizon (default 45)",
+    )
+    p.add_argument("--laps", type=int, default=1)
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=0.10,
+        help="fraction of the frame kept free on each side (default 0.10)",
+    )
+    p.add_argument(
+        "--max-alt",
+        type=float,
+        default=120.0,
+        metavar="M",
+        help="altitude limit above ground (default 120)",
+    )
+    p.add_argument(
+        "--reserve",
+        type=float,
+        default=0.25,
+        help="battery fraction to land with (default 0.25)",
+    )
+    p.add_argument(
+        "--home",
+        metavar="LAT,LON",
+        help="launch point (plan only; `survey plot` uses where the vehicle stands)",
+    )
+
+
+def _settings(args, user_error):
+    from mission.orbit import OrbitSettings
+
+    if not 0.0 <= args.margin < 0.45:
+        raise user_error("--margin must be within 0..0.45")
+    if not 0.0 <= args.reserve < 0.9:
+        raise user_error("--reserve must be within 0..0.9")
+    if not 10.0 <= args.max_alt <= 500.0:
+        raise user_error("--max-alt must be within 10..500 m")
+    home = None
+    if args.home:
+        try:
+            lat, lon = (float(v) for v in args.home.split(","))
+        except ValueError:
+            raise user_error(f"--home takes LAT,LON, got {args.home!r}") from None
+        home = (lat, lon)
+    return OrbitSettings(
+        elevation_deg=args.elevation,
+        margin=args.margin,
+        laps=args.laps,
+        max_alt_m=args.max_alt,
+        reserve=args.reserve,
+        home_lat_lon_deg=home,
+    )
+
+
+def _plot_and_models(args, user_error):
+    from mission.camera import camera, vehicle
+    from mission.plot import read_plot
+
+    plot = read_plot(args.plot)
+    st = _settings(args, user_error)
+    if plot.crop_height_m is not None:
+        from dataclasses import replace
+
+        st = replace(st, crop_height_m=plot.crop_height_m)
+    return plot, camera(args.camera), vehicle(args.vehicle), st
+
+
+def cmd_plan(args, user_error) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from mission.orbit import PlanError, describe, plan_orbit
+    from mission.qgc_plan import write_plan
+
+    plot, cam, veh, st = _plot_and_models(args, user_error)
+    try:
+        plan = plan_orbit(plot, cam, veh, st)
+    except PlanError as e:
+        raise user_error(f"{args.plot}: {e}") from None
+    out = Path(args.out) if args.out else Path("flightplans") / f"{plot.name}.plan"
+    write_plan(out, plan)
+    t = Table(title=f"orbit over {plot.name}", show_header=False)
+    for k, v in describe(plan):
+        t.add_row(k, v)
+    Console().print(t)
+    print(f"plan: {out}")
+    return 0
+
+
+def cmd_plot(args, user_error) -> int:
+    from mission.adapter import ConnectError, check_url
+    from mission.display import FlightDisplay
+    from mission.orbit import PlanError, plan_orbit
+    from mission.survey import FlightOptions, Survey
+
+    plot, cam, veh, st = _plot_and_models(args, user_error)
+    try:
+        check_url(args.connect)
+        plan_orbit(plot, cam, veh, st)  # a plot that cannot be flown: say so now
+    except (ConnectError, PlanError) as e:
+        raise user_error(str(e)) from None
+    opts = FlightOptions(
+        url=args.connect, settings=st, connect_timeout_s=args.connect_timeout
+    )
+    with FlightDisplay() as disp:
+        survey = Survey(
+            plot, cam, veh, Path(args.out), opts, say=disp.say, display=disp.update
+        )
+        try:
+            code = asyncio.run(survey.run())
+        except ConnectError as e:
+            raise user_error(str(e)) from None
+    log = Path(args.out) / "flight.csv"
+    if log.exists():
+        disp.say(f"flight log: {log} ({survey.log.rows} samples)")
+    return code
