@@ -124,6 +124,28 @@ class Vehicle:
         await asyncio.gather(*self._tasks, return_exceptions=True)
         self.mavsdk.destroy()
 
+    async def camera_information(self, wait_s: float = 2.0):
+        """The first camera's CAMERA_INFORMATION (MAVSDK's camera plugin), or None
+        when the vehicle has no camera component."""
+        from mavsdk.asyncio.plugins.camera import CameraAsync
+
+        t0 = time.monotonic()
+        while not await self.system.has_camera():
+            if time.monotonic() - t0 > wait_s:
+                return None
+            await asyncio.sleep(0.1)
+        cam = CameraAsync(self.system)
+
+        async def first():
+            async for lst in cam.subscribe_camera_list():
+                if lst.cameras:
+                    return lst.cameras[0]
+
+        try:
+            return await asyncio.wait_for(first(), wait_s + 3.0)
+        except asyncio.TimeoutError:
+            return None
+
     # --- telemetry -----------------------------------------------------------------
 
     async def request_telemetry(self, position_hz: float = 10.0) -> None:

@@ -23,7 +23,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mission.adapter import Telemetry, Vehicle, VehicleRefused
-from mission.camera import CameraModel, VehicleModel
+from mission.camera import (
+    CameraError,
+    CameraModel,
+    VehicleModel,
+    from_camera_information,
+)
 from mission.files import write_text_atomic
 from mission.flightlog import FlightLog
 from mission.orbit import OrbitPlan, OrbitSettings, PlanError, distance_m, plan_orbit
@@ -92,6 +97,18 @@ class Survey:
     async def run(self) -> int:
         self.v = await Vehicle.connect(self.opts.url, self.opts.connect_timeout_s)
         self.say(f"connected: {self.v.autopilot} autopilot on {self.opts.url}")
+        info = await self.v.camera_information()
+        if info is not None:
+            try:
+                self.cam = from_camera_information(info, self.cam.fps)
+                self.say(
+                    f"camera: the vehicle's own ({self.cam.name}, "
+                    f"{self.cam.width_px}x{self.cam.height_px})"
+                )
+            except CameraError as e:
+                self.say(
+                    f"camera information unusable ({e}); planning with {self.cam.name}"
+                )
         self.out.mkdir(parents=True, exist_ok=True)
         self.log = FlightLog(self.out / "flight.csv")
         loop = asyncio.get_running_loop()
@@ -100,7 +117,7 @@ class Survey:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, self._on_signal)
         try:
-            self.v.start_streams(self.log.sample)
+            self.v.start_streams(self._on_sample)
             await self.v.request_telemetry()
             plan = await self._preflight()
             items = for_autopilot(
@@ -131,6 +148,14 @@ class Survey:
                 loop.remove_signal_handler(sig)
             self.log.close(self.v.t if self.v else None)
             await self.v.close()
+
+    def _on_sample(self, t: Telemetry) -> None:
+        """Each position sample: mission events first, so that they land on the
+        sample at which the vehicle reported them, then the row."""
+        if self.w is not None and self.w.items:
+            self._progress(self.w, t)
+            self._mode(self.w, t)
+        self.log.sample(t)
 
     def _on_signal(self) -> None:
         self.w.signals += 1

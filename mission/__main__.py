@@ -1,0 +1,7 @@
+"""`python -m mission` is `survey`."""
+
+import sys
+
+from mission.cli import main
+
+sys.exit(main())
