@@ -206,40 +206,25 @@ def plan_orbit(
             f"elevation lowered to {elev:.0f} deg to stay under {st.max_alt_m:.0f} m"
         )
     radius = dist * math.cos(e)
-    return _finish(
-        plot,
-        cam,
-        veh,
-        st,
-        frame,
-        corners,
-        r_edge,
-        roi_z,
-        home,
-        start_deg,
-        elev,
-        radius,
-        alt,
-        notes,
-    )
+    geo = _Geometry(frame, corners, r_edge, roi_z, tuple(home), start_deg)
+    return _finish(plot, cam, veh, st, geo, elev, radius, alt, notes)
 
 
-def _finish(
-    plot,
-    cam,
-    veh,
-    st,
-    frame,
-    corners,
-    r_edge,
-    roi_z,
-    home,
-    start_deg,
-    elev,
-    radius,
-    alt,
-    notes,
-) -> OrbitPlan:
+@dataclass(frozen=True)
+class _Geometry:
+    """The plot in the local frame, as the planner measured it."""
+
+    frame: LocalFrame
+    corners: np.ndarray
+    r_edge: float
+    roi_z: float
+    home: tuple[float, float]
+    start_deg: float
+
+
+def _finish(plot, cam, veh, st, geo: _Geometry, elev, radius, alt, notes) -> OrbitPlan:
+    frame, corners, r_edge, roi_z = geo.frame, geo.corners, geo.r_edge, geo.roi_z
+    home, start_deg = geo.home, geo.start_deg
     e = math.radians(elev)
     dist = math.hypot(radius, alt - roi_z)
     all_angles = _ring_angles(st.waypoint_step_deg, st.laps, start_deg)

@@ -38,6 +38,13 @@ from mission.qgc_plan import for_autopilot, mission_items, write_plan
 EXIT_OK, EXIT_USER, EXIT_ABORTED = 0, 2, 3
 MAX_LAUNCH_DISTANCE_M = 1000.0
 AIRBORNE_MODES = ("RETURN_TO_LAUNCH", "LAND")
+SAID = {
+    "takeoff": "took off",
+    "video_start": "video recording",
+    "orbit_start": "orbit started",
+    "orbit_end": "orbit complete",
+    "video_stop": "video stopped",
+}
 
 
 class Aborted(Exception):
@@ -70,6 +77,7 @@ class Watch:
     orbit_done: bool = False
     texts_seen: int = 0
     takeoff_ms: int | None = None
+    confirm_at: float | None = None
     signals: int = 0
     handled_signals: int = 0
     notes: list[str] = field(default_factory=list)
@@ -337,6 +345,9 @@ class Survey:
         elif not stale and w.link_lost:
             w.link_lost = False
             self.log.event("link_back")
+            w.confirm_at = now + 1.5  # a fresh heartbeat tells the mode it is in now
+        elif w.confirm_at is not None and now >= w.confirm_at:
+            w.confirm_at = None
             self.say(
                 f"link back: the vehicle is in {t.mode or 'an unknown mode'}"
                 + (" (its failsafe)" if t.mode in AIRBORNE_MODES else "")
@@ -349,6 +360,8 @@ class Survey:
             tag = w.items[w.reached].tag
             if tag:
                 self.log.event(tag)
+                if tag in SAID:
+                    self.say(SAID[tag])
             if tag == "video_start":
                 self.log.gimbal = (self.plan.gimbal_pitch_deg, math.nan)
             if w.reached >= w.ring[1]:

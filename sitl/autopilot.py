@@ -86,6 +86,7 @@ class Autopilot(GroundMessages):
         self.gcs: tuple[int, int] | None = None
         self.last_gcs_s: float | None = None
         self.last_gcs_wall: float | None = None
+        self.first_armed_s: float | None = None  # for faults timed from arming
         self.camera_events: list[Event] = []  # for the camera component
         self._mission_wait: tuple[float, int] | None = None  # (wall, retries)
         self._limits = self._limits_from_params()
@@ -182,14 +183,14 @@ class Autopilot(GroundMessages):
         )
 
     def _weather(self, t: float, dt: float) -> None:
-        gust = self.cfg.faults.active("gust", t)
+        gust = self.cfg.faults.active("gust", t, self.first_armed_s)
         self.wind.gust_ms = gust.value if gust else self._base_gust
         self.wind_ned = self.wind.step(dt)
 
     def _sensors(self, t: float, dt: float, out: list) -> None:
         self.gps.lost = (
             t < self.cfg.gps_warmup_s
-            or self.cfg.faults.active("gps-loss", t) is not None
+            or self.cfg.faults.active("gps-loss", t, self.first_armed_s) is not None
         )
         reading = self.gps.step(self.state.position_ned_m, dt)
         self.gps_reading = reading
@@ -210,7 +211,7 @@ class Autopilot(GroundMessages):
             self.nav.on_arm(self.estimate)  # home where the vehicle stands
             out.append(self.encode(mav.MAVLINK_MSG_ID_HOME_POSITION))
         for kind in ("battery-low", "battery-critical", "battery"):
-            f = self.cfg.faults.active(kind, t)
+            f = self.cfg.faults.active(kind, t, self.first_armed_s)
             if kind in self.t.bat_fault_done or f is None:
                 continue
             self.t.bat_fault_done.add(kind)
@@ -310,6 +311,8 @@ class Autopilot(GroundMessages):
             self.state, armed=True, energy_used_wh=self.state.energy_used_wh
         )
         self.t.armed_s, self.t.flown, self.t.landed_s = self.state.time_s, False, None
+        if self.first_armed_s is None:
+            self.first_armed_s = self.state.time_s
         self.t.dl_failsafe, self.t.bat_state = False, 0
         self.nav.on_arm(est)
         return [

@@ -9,13 +9,15 @@
     reject:COMMAND        the vehicle denies COMMAND (MAV_CMD name, short name or id)
     mission-upload-fail   every mission upload is answered MAV_MISSION_ERROR
 
-Times are vehicle (simulated) seconds since the simulator started.
+Times are vehicle (simulated) seconds since the simulator started, or, written
+``arm+S``, seconds after the vehicle first armed (``gps-loss@arm+20``): a fault then
+falls at the same point of a flight however long the ground station took to start.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -51,8 +53,13 @@ class Fault:
     duration_s: float = 0.0
     value: float = 0.0  # gust m/s; command id for reject
     arm: int | None = None  # reject:ARM / reject:DISARM: which way of ARM_DISARM
+    after_arm: bool = False  # at_s counts from the first arming
 
-    def active(self, t_s: float) -> bool:
+    def active(self, t_s: float, armed_at_s: float | None = None) -> bool:
+        if self.after_arm:
+            if armed_at_s is None:
+                return False
+            t_s -= armed_at_s
         if self.kind in NEEDS_DURATION:
             return self.at_s <= t_s < self.at_s + self.duration_s
         return t_s >= self.at_s
@@ -97,7 +104,13 @@ def parse_fault(spec: str) -> Fault:
             "mission-upload-fail)"
         )
     parts = rest.split(":")
-    t = _number(parts[0], "time", spec)
+    after_arm = parts[0].startswith("arm+")
+    t = _number(parts[0][4:] if after_arm else parts[0], "time", spec)
+    f = _timed(kind, t, parts, spec)
+    return replace(f, after_arm=after_arm)
+
+
+def _timed(kind: str, t: float, parts: list[str], spec: str) -> Fault:
     if kind == "battery":
         if len(parts) != 2:
             raise FaultError(f"{spec}: battery needs a level, battery@T:PCT")
@@ -124,9 +137,11 @@ class Faults:
     def parse(cls, specs) -> Faults:
         return cls(tuple(parse_fault(s) for s in specs or ()))
 
-    def active(self, kind: str, t_s: float) -> Fault | None:
+    def active(
+        self, kind: str, t_s: float, armed_at_s: float | None = None
+    ) -> Fault | None:
         for f in self.items:
-            if f.kind == kind and f.active(t_s):
+            if f.kind == kind and f.active(t_s, armed_at_s):
                 return f
         return None
 

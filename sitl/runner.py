@@ -53,7 +53,8 @@ class Simulator:
 
     def step(self) -> None:
         ap = self.autopilot
-        self.link.down = ap.cfg.faults.active("link-loss", ap.time_s) is not None
+        lost = ap.cfg.faults.active("link-loss", ap.time_s, ap.first_armed_s)
+        self.link.down = lost is not None
         self._send(ap.step(time.monotonic()))
         for c in self.components:
             self._send(c.step(time.monotonic()), c.compid)

@@ -8,9 +8,18 @@ from mission.flightlog import COLUMNS, FlightLog, read_log
 
 def test_rows_events_and_flushing(tmp_path):
     log = FlightLog(tmp_path / "flight.csv")
-    t = Telemetry(lat=38.9, lon=-92.3, alt_amsl=250.0, alt_rel=10.0, roll=1.0, pitch=-2.0,
-                  yaw=90.0, battery_pct=80.0, mode="MISSION",
-                  utc_offset_ms=1_798_761_600_000.0)
+    t = Telemetry(
+        lat=38.9,
+        lon=-92.3,
+        alt_amsl=250.0,
+        alt_rel=10.0,
+        roll=1.0,
+        pitch=-2.0,
+        yaw=90.0,
+        battery_pct=80.0,
+        mode="MISSION",
+        utc_offset_ms=1_798_761_600_000.0,
+    )
     for k in range(12):
         t.time_boot_ms = 1000 + 100 * k
         if k == 3:

@@ -40,22 +40,27 @@ def survey(vehicle, out: Path, *extra) -> subprocess.Popen:
     )
 
 
-def finish(proc: subprocess.Popen, timeout=120) -> tuple[int, str]:
+def finish(proc: subprocess.Popen, timeout=120, before: str = "") -> tuple[int, str]:
     out, _ = proc.communicate(timeout=timeout)
-    return proc.returncode, out
+    return proc.returncode, before + out
+
+
+def wait_for_line(proc: subprocess.Popen, text: str, timeout=60.0) -> str:
+    """Read the survey's output until a line holds ``text``; what was read."""
+    seen = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if text in line:
+            return "".join(seen)
+    raise AssertionError(f"no {text!r} in the output:\n{''.join(seen)}")
 
 
 def events(rows) -> list[str]:
     return [e for r in rows if r["event"] for e in r["event"].split("|")]
-
-
-def wait_for_event(log: Path, name: str, timeout=60.0):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if log.exists() and name in events(read_log(log)):
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"no {name} in {log}")
 
 
 def from_home(rows, row) -> float:
@@ -114,18 +119,20 @@ def test_survey_flies_the_orbit_and_lands_at_home(sitl_vehicle, tmp_path):
     assert (tmp_path / "flight.plan").exists() and (tmp_path / "plot.geojson").exists()
 
 
-@pytest.mark.parametrize("stops", [1, 2])
-def test_ctrl_c_returns_and_a_second_lands(sitl_vehicle, tmp_path, stops):
+@pytest.mark.parametrize(
+    "sig, stops", [(signal.SIGINT, 1), (signal.SIGTERM, 1), (signal.SIGINT, 2)]
+)
+def test_ctrl_c_returns_and_a_second_lands(sitl_vehicle, tmp_path, sig, stops):
+    """Ctrl-C (or SIGTERM) in the orbit: return; a second one: land where it is."""
     v = sitl_vehicle()
     proc = survey(v, tmp_path)
     log = tmp_path / "flight.csv"
-    wait_for_event(log, "orbit_start")
-    proc.send_signal(signal.SIGINT)
+    seen = wait_for_line(proc, "orbit started")
+    proc.send_signal(sig)
     if stops == 2:
-        wait_for_event(log, "return")
-        time.sleep(0.3)
-        proc.send_signal(signal.SIGINT)
-    code, out = finish(proc)
+        seen += wait_for_line(proc, "stop asked")
+        proc.send_signal(sig)
+    code, out = finish(proc, before=seen)
     assert code == 3, out
     rows = read_log(log)
     ev = events(rows)
@@ -139,9 +146,9 @@ def test_ctrl_c_returns_and_a_second_lands(sitl_vehicle, tmp_path, stops):
 @pytest.mark.parametrize(
     "fault, speedup, expect, home",
     [
-        ("link-loss@30:30", 4, "fault:link_lost", True),
-        ("battery@30:22", 10, "fault:battery_reserve", True),
-        ("gps-loss@32", 10, "fault:gps_lost", False),
+        ("link-loss@arm+18:30", 4, "fault:link_lost", True),
+        ("battery@arm+20:22", 10, "fault:battery_reserve", True),
+        ("gps-loss@arm+20", 10, "fault:gps_lost", False),
     ],
 )
 def test_failsafes_end_on_the_ground(

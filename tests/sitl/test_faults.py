@@ -16,6 +16,14 @@ def test_timed_faults_and_their_windows():
     assert f.active("gust", 7.0).value == 8.0
     assert f.active("battery-low", 12.5) and not f.upload_fails
     assert Faults.parse(["battery@10:22"]).active("battery", 11).value == 22.0
+    rel = Faults.parse(["gps-loss@arm+20", "link-loss@arm+5:10"])
+    assert rel.active("gps-loss", 100.0) is None  # never armed: never falls
+    assert rel.active("gps-loss", 49.9, 30.0) is None and rel.active(
+        "gps-loss", 50, 30.0
+    )
+    assert rel.active("link-loss", 36.0, 30.0) and not rel.active(
+        "link-loss", 46.0, 30.0
+    )
 
 
 def test_reject_by_short_name_full_name_or_number():

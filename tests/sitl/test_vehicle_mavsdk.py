@@ -82,6 +82,20 @@ def test_connects_as_a_healthy_armable_px4(sitl_vehicle):
     fly(go())
 
 
+def test_listens_for_a_client_that_connects_out(sitl_vehicle):
+    """--mavlink udpin: the vehicle listens; MAVSDK connects with udpout://."""
+    from tests.conftest import free_udp_port
+
+    port = free_udp_port()
+    sitl_vehicle("--mavlink", f"udpin:127.0.0.1:{port}")
+
+    async def go():
+        async with await Ground.connect(f"udpout://127.0.0.1:{port}") as g:
+            assert (await g.ready()).is_armable
+
+    fly(go())
+
+
 def test_parameters_read_and_set(sitl_vehicle):
     """PX4's names read back with their types, and a set value sticks."""
     v = sitl_vehicle()
@@ -294,7 +308,7 @@ async def _away(g: Ground, north_m=40.0, alt_m=20.0):
 
 def test_gps_loss_lands_where_it_is(sitl_vehicle):
     """GPS lost in flight: the vehicle lands in place and disarms."""
-    v = sitl_vehicle("--fault", "gps-loss@45")
+    v = sitl_vehicle("--fault", "gps-loss@arm+30")
 
     async def go():
         async with await Ground.connect(v.url) as g:
@@ -312,7 +326,7 @@ def test_gps_loss_lands_where_it_is(sitl_vehicle):
 def test_link_loss_returns_home(sitl_vehicle):
     """The data link drops for 60 s: after COM_DL_LOSS_T the vehicle returns and
     lands at home on its own."""
-    v = sitl_vehicle("--fault", "link-loss@40:60")
+    v = sitl_vehicle("--fault", "link-loss@arm+30:60")
 
     async def go():
         async with await Ground.connect(v.url) as g:
@@ -328,8 +342,8 @@ def test_link_loss_returns_home(sitl_vehicle):
 
 def test_battery_low_returns_and_critical_lands(sitl_vehicle):
     """Low battery: return home; critical battery: land where it is."""
-    low = sitl_vehicle("--fault", "battery-low@40")
-    crit = sitl_vehicle("--fault", "battery-critical@40")
+    low = sitl_vehicle("--fault", "battery-low@arm+30")
+    crit = sitl_vehicle("--fault", "battery-critical@arm+30")
 
     async def go(v, expect_mode, near_home):
         async with await Ground.connect(v.url) as g:
