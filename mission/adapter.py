@@ -307,6 +307,10 @@ class Vehicle:
     async def arm(self):
         await self._do("arm", self.action.arm())
 
+    async def takeoff(self, alt_m: float):
+        await self._do("takeoff altitude", self.action.set_takeoff_altitude(alt_m))
+        await self._do("takeoff", self.action.takeoff())
+
     async def start_mission(self):
         await self._do("mission start", self.mission.start_mission())
 

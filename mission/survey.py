@@ -139,6 +139,8 @@ class Survey:
             await self.v.arm()
             self.log.event("arm")
             try:
+                if self.v.autopilot == "ardupilot":
+                    await self._guided_takeoff(plan)
                 await self.v.start_mission()
             except VehicleRefused:
                 await self.v.disarm()
@@ -156,6 +158,16 @@ class Survey:
                 loop.remove_signal_handler(sig)
             self.log.close(self.v.t if self.v else None)
             await self.v.close()
+
+    async def _guided_takeoff(self, plan: OrbitPlan) -> None:
+        """ArduCopter's AUTO does not lift off the ground by itself: take off in
+        GUIDED to the orbit's altitude, then the mission (its takeoff item passes)."""
+        await self.v.takeoff(plan.alt_m)
+        t0 = time.monotonic()
+        while self.v.t.alt_rel < 0.9 * plan.alt_m:
+            if time.monotonic() - t0 > 120.0:
+                raise VehicleRefused("takeoff: the vehicle did not climb")
+            await asyncio.sleep(0.1)
 
     def _on_sample(self, t: Telemetry) -> None:
         """Each position sample: mission events first, so that they land on the
