@@ -297,12 +297,19 @@ class Vehicle:
             except VehicleRefused:
                 pass
 
-    async def set_param_float(self, name: str, value: float) -> bool:
-        try:
-            await asyncio.wait_for(self.param.set_param_float(name, value), 5.0)
-            return True
-        except Exception:
-            return False
+    async def set_param(self, name: str, value: float) -> bool:
+        """Set a parameter whichever its type (a float, or an integer as ArduPilot
+        keeps RTL_ALT); False when the vehicle has no such parameter."""
+        for call, v in (
+            (self.param.set_param_float, float(value)),
+            (self.param.set_param_int, int(round(value))),
+        ):
+            try:
+                await asyncio.wait_for(call(name, v), 5.0)
+                return True
+            except Exception:
+                continue
+        return False
 
     async def arm(self):
         await self._do("arm", self.action.arm())

@@ -242,11 +242,17 @@ class Survey:
 
     async def _prepare(self, plan: OrbitPlan, items) -> None:
         v = self.v
+        # return at the orbit's altitude, not the autopilot's default (PX4: 60 m)
         if v.autopilot == "ardupilot":
-            await v.set_param_float("RTL_ALT", plan.alt_m * 100.0)
-        else:  # return at the orbit's altitude, not PX4's default 60 m
-            await v.set_param_float("RTL_RETURN_ALT", plan.alt_m)
-            await v.set_param_float("MIS_TAKEOFF_ALT", plan.alt_m)
+            ok = await v.set_param("RTL_ALT", plan.alt_m * 100.0)  # cm
+        else:
+            ok = await v.set_param("RTL_RETURN_ALT", plan.alt_m)
+            await v.set_param("MIS_TAKEOFF_ALT", plan.alt_m)
+        self.say(
+            f"return altitude set to {plan.alt_m:.1f} m"
+            if ok
+            else "the vehicle keeps its own return altitude (parameter not set)"
+        )
         await v.upload(
             items,
             plan.fence_radius_m,

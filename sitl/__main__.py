@@ -118,6 +118,13 @@ def _vehicle_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="for wind and GPS noise")
     p.add_argument(
+        "--autopilot",
+        default="px4",
+        choices=["px4", "ardupilot"],
+        help="whose ways it has: PX4's (default) or ArduCopter's (modes, parameter "
+        "names, silent until asked, item 0 as home, GUIDED takeoff)",
+    )
+    p.add_argument(
         "--wind",
         default="0",
         metavar="SPEED[,FROM_DEG[,GUST]]",
@@ -180,16 +187,17 @@ def _vehicle(argv: list[str]) -> int:
         gust_ms=wind[2],
         gps_warmup_s=a.gps_warmup,
         faults=faults,
+        autopilot=a.autopilot,
     )
     ap = Autopilot(cfg)
     for kv in a.param:
         name, _, value = kv.partition("=")
-        if name not in ap.params.values:
-            p.error(f"--param {kv!r}: no parameter {name!r}")
         try:
-            ap.params.values[name] = float(value)
+            known = ap.params.set_by_name(name, float(value))
         except ValueError:
             p.error(f"--param {kv!r}: {value!r} is not a number")
+        if not known:
+            p.error(f"--param {kv!r}: no parameter {name!r}")
     ap._limits = ap._limits_from_params()
     try:
         link = UdpLink(a.mavlink)
@@ -202,8 +210,9 @@ def _vehicle(argv: list[str]) -> int:
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
     if not a.quiet:
+        who = "ArduCopter" if a.autopilot == "ardupilot" else "PX4"
         print(
-            f"sitl: PX4-like quadcopter at {a.home[0]:.6f},{a.home[1]:.6f},"
+            f"sitl: {who}-like quadcopter at {a.home[0]:.6f},{a.home[1]:.6f},"
             f"{a.home[2]:.1f}; MAVLink 2 to {a.mavlink}; speedup {a.speedup:g}",
             flush=True,
         )

@@ -44,6 +44,7 @@ class VehicleConfig:
     wind_from_deg: float = 0.0
     gust_ms: float = 0.0
     gps_warmup_s: float = 5.0  # vehicle seconds before the first 3-D fix
+    autopilot: str = "px4"  # or "ardupilot": ArduCopter's ways (see README)
     gps_sigma_m: float = 0.6
     faults: Faults = Faults()
     limits: MulticopterLimits = MulticopterLimits()
@@ -68,7 +69,8 @@ class Autopilot(GroundMessages):
 
     def __init__(self, cfg: VehicleConfig = VehicleConfig()):
         self.cfg = cfg
-        self.params = Parameters.px4()
+        self.ardupilot = cfg.autopilot == "ardupilot"
+        self.params = Parameters.ardupilot() if self.ardupilot else Parameters.px4()
         self.state = VehicleState()
         self.wind = Wind.from_speed(
             cfg.wind_ms, cfg.wind_from_deg, cfg.gust_ms, cfg.seed
@@ -78,6 +80,10 @@ class Autopilot(GroundMessages):
         self.store = MissionStore(fail_uploads=cfg.faults.upload_fails)
         self.nav = Navigator(self.params, self.store, cfg.home)
         self.streams = Streams()
+        if self.ardupilot:  # silent but for its heartbeat until a client asks
+            self.streams = Streams({mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0})
+            self.nav.after_takeoff_mode = FlightMode.GUIDED
+            self.nav.home_item, self.nav.auto_liftoff = True, False
         self.t = _Timers()
         self.offset_ne_m = (0.0, 0.0)  # estimate minus truth, horizontal
         self.fix = False
@@ -209,7 +215,8 @@ class Autopilot(GroundMessages):
         if fix and not self.home_set:
             self.home_set = True
             self.nav.on_arm(self.estimate)  # home where the vehicle stands
-            out.append(self.encode(mav.MAVLINK_MSG_ID_HOME_POSITION))
+            if not self.ardupilot:
+                out.append(self.encode(mav.MAVLINK_MSG_ID_HOME_POSITION))
         for kind in ("battery-low", "battery-critical", "battery"):
             f = self.cfg.faults.active(kind, t, self.first_armed_s)
             if kind in self.t.bat_fault_done or f is None:
@@ -315,6 +322,11 @@ class Autopilot(GroundMessages):
             self.first_armed_s = self.state.time_s
         self.t.dl_failsafe, self.t.bat_state = False, 0
         self.nav.on_arm(est)
+        if self.ardupilot:  # ArduPilot says so, and sends home only when asked
+            return [
+                pr.statustext(mav.MAV_SEVERITY_INFO, "Arming motors"),
+                self.encode(0),
+            ]
         return [
             pr.statustext(mav.MAV_SEVERITY_INFO, "Armed by external command"),
             self.encode(mav.MAVLINK_MSG_ID_HOME_POSITION),
@@ -349,7 +361,7 @@ class Autopilot(GroundMessages):
         lim = self._limits
         ids = mav
         if message_id == ids.MAVLINK_MSG_ID_HEARTBEAT:
-            return pr.heartbeat(s, self.nav.mode)
+            return pr.heartbeat(s, self.nav.mode, self.cfg.autopilot)
         if message_id == ids.MAVLINK_MSG_ID_SYS_STATUS:
             rem = self.battery_remaining
             return pr.sys_status(
@@ -382,7 +394,11 @@ class Autopilot(GroundMessages):
         if message_id == ids.MAVLINK_MSG_ID_MISSION_CURRENT:
             return self.store.current_message()
         if message_id == ids.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return pr.autopilot_version(0x5349544C00000000 + self.cfg.seed)
+            return pr.autopilot_version(
+                0x5349544C00000000 + self.cfg.seed, self.cfg.autopilot
+            )
+        if message_id == 193 and self.ardupilot:  # EKF_STATUS_REPORT
+            return pr.ekf_status_report()
         return None
 
     def power_w(self) -> float:

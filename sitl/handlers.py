@@ -62,6 +62,9 @@ class GroundMessages:
             return out
         if not _addressed(m, SYSID, COMPID):
             return out
+        if kind == "REQUEST_DATA_STREAM":
+            self._data_stream(m)
+            return out
         if kind.startswith("PARAM_"):
             return out + self._param(m, kind)
         if kind.startswith("MISSION_"):
@@ -135,6 +138,10 @@ class GroundMessages:
         if self.cfg.faults.rejects(cmd, p[0]):
             text = f"Command {cmd} denied (simulated fault)"
             return DENIED, [pr.statustext(mav.MAV_SEVERITY_WARNING, text)]
+        if self.ardupilot:
+            answer = self._arducopter(cmd, p)
+            if answer is not None:
+                return answer
         if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return A, [self.encode(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)]
         if cmd in (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_GET_HOME_POSITION):
@@ -160,6 +167,57 @@ class GroundMessages:
             self.t.calibration_until_s = self.time_s + CALIBRATION_S
             return mav.MAV_RESULT_IN_PROGRESS, []
         return None
+
+    def _arducopter(self, cmd: int, p) -> tuple[int, list] | None:
+        """Where ArduCopter answers differently from PX4."""
+        est = self.estimate
+        if cmd == mav.MAV_CMD_DO_SET_MODE:
+            mode = pr.arducopter_mode(as_int(p[1], -1))
+            if mode is None:
+                return UNSUPPORTED, []
+            if mode is FlightMode.MISSION and not self.store.mission:
+                return mav.MAV_RESULT_FAILED, []
+            if mode is FlightMode.GUIDED:
+                self.nav.set_mode(FlightMode.GUIDED, est)
+                return A, [self.encode(0)]
+            return self._set_mode(mode, None, est)
+        if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM and p[0] >= 0.5:
+            if self.nav.mode is FlightMode.MISSION:
+                text = "Arm: Mode not armable"
+                return DENIED, [pr.statustext(mav.MAV_SEVERITY_CRITICAL, text)]
+            return None
+        if cmd == mav.MAV_CMD_NAV_TAKEOFF:  # GUIDED only; param7 above home
+            if not self.state.armed or self.nav.mode is not FlightMode.GUIDED:
+                return mav.MAV_RESULT_FAILED, []
+            alt = p[6] if math.isfinite(p[6]) and p[6] > 0 else 2.5
+            self.nav.takeoff(alt, est)
+            return A, [self.encode(0)]
+        if cmd == mav.MAV_CMD_MISSION_START:
+            if not self.store.mission:
+                return mav.MAV_RESULT_FAILED, []
+            self.nav.liftoff_ok = True
+            return self._set_mode(FlightMode.MISSION, None, est)
+        if cmd == mav.MAV_CMD_DO_ORBIT:
+            return UNSUPPORTED, []
+        return None
+
+    def _data_stream(self, m) -> None:
+        """REQUEST_DATA_STREAM, the older way ArduPilot still honours."""
+        groups = {
+            mav.MAV_DATA_STREAM_EXTENDED_STATUS: (1, 24, 42, 147),
+            mav.MAV_DATA_STREAM_POSITION: (33, 32),
+            mav.MAV_DATA_STREAM_EXTRA1: (30,),
+            mav.MAV_DATA_STREAM_EXTRA2: (74,),
+            mav.MAV_DATA_STREAM_EXTRA3: (2, 193),
+        }
+        ids = (
+            [i for g in groups.values() for i in g]
+            if m.req_stream_id == 0
+            else (groups.get(m.req_stream_id, ()))
+        )
+        rate = m.req_message_rate if m.start_stop else 0
+        for mid in ids:
+            self.streams.set_interval(mid, 1e6 / rate if rate > 0 else -1)
 
     def _apply(self, a: Action) -> tuple[int, list]:
         est = self.estimate
@@ -216,7 +274,10 @@ class GroundMessages:
         return n, e, d
 
     def _set_mode(self, mode: FlightMode, first, est) -> tuple[int, list]:
-        if mode in NO_MANUAL_INPUT or mode is FlightMode.OFFBOARD:
+        if (
+            mode in NO_MANUAL_INPUT
+            and not (self.ardupilot and mode is FlightMode.POSCTL)
+        ) or (mode is FlightMode.OFFBOARD):
             why = "no offboard setpoints" if mode is FlightMode.OFFBOARD else "no RC"
             text = f"Switching to {mode.name} is currently not possible: {why}"
             return TEMP, [pr.statustext(mav.MAV_SEVERITY_CRITICAL, text)]

@@ -90,13 +90,19 @@ class Navigator:
     wait_until_s: float | None = None
     climb_first: bool = False
     jumps_done: dict[int, int] = field(default_factory=dict)
+    # ArduCopter's ways (the autopilot sets them): the mode after a takeoff, item 0
+    # as home, and AUTO that lifts off the ground only on MISSION_START
+    after_takeoff_mode: FlightMode = FlightMode.HOLD
+    home_item: bool = False
+    auto_liftoff: bool = True
+    liftoff_ok: bool = False
 
     # --- entering modes -------------------------------------------------------------
 
     def set_mode(self, mode: FlightMode, est: VehicleState) -> list[Event]:
         self.mode, self.phase, self.wait_until_s = mode, "", None
         p = est.position_ned_m
-        if mode in (FlightMode.HOLD, FlightMode.READY):
+        if mode in (FlightMode.HOLD, FlightMode.READY, FlightMode.GUIDED):
             self.target_ned_m = p if not est.on_ground else (p[0], p[1], 0.0)
         elif mode is FlightMode.TAKEOFF:
             self.takeoff(self.params["MIS_TAKEOFF_ALT"], est)
@@ -128,6 +134,7 @@ class Navigator:
         self.home_ned_m = (p[0], p[1], 0.0)
         self.target_ned_m = (p[0], p[1], 0.0)
         self.climb_first = self.mode is FlightMode.MISSION
+        self.liftoff_ok = False
 
     def mission_changed(self) -> None:
         self.jumps_done.clear()
@@ -138,6 +145,8 @@ class Navigator:
         if st.state == mav.MISSION_STATE_COMPLETE or st.current_seq >= len(st.mission):
             st.current_seq = 0
             self.jumps_done.clear()
+        if self.home_item and st.current_seq == 0 and len(st.mission) > 1:
+            st.current_seq = 1  # ArduPilot: item 0 is home, not a place to fly
         st.state = mav.MISSION_STATE_ACTIVE
         self.climb_first = est.on_ground or est.position_ned_m[2] > -1.0
         return [Event("current", st.current_seq)]
@@ -180,9 +189,9 @@ class Navigator:
             return self._land(est, self.target_ned_m, position_valid), []
         if self.mode is FlightMode.TAKEOFF:
             if abs(est.position_ned_m[2] - self.target_ned_m[2]) < 0.3:
-                self.mode = FlightMode.HOLD
+                self.mode = self.after_takeoff_mode
                 return self._goto(est, self.target_ned_m), [
-                    Event("mode", mode=FlightMode.HOLD)
+                    Event("mode", mode=self.mode)
                 ]
             return Setpoint(position_ned_m=self.target_ned_m, yaw_deg=None), []
         if self.mode is FlightMode.RETURN:
@@ -264,6 +273,9 @@ class Navigator:
     def _mission(self, est: VehicleState, t_s: float) -> tuple[Setpoint, list[Event]]:
         st = self.store
         events: list[Event] = []
+        if est.on_ground and not (self.auto_liftoff or self.liftoff_ok):
+            p = est.position_ned_m  # ArduCopter's AUTO waits on the ground
+            return Setpoint(position_ned_m=(p[0], p[1], 0.0)), events
         for _ in range(len(st.mission) + 1):  # DO items take no time: run them now
             if st.state == mav.MISSION_STATE_COMPLETE or st.current_seq >= len(
                 st.mission

@@ -27,6 +27,7 @@ _MAIN = {
     "ACRO": 5,
     "OFFBOARD": 6,
     "STABILIZED": 7,
+    "GUIDED": 6,  # ArduPilot only; PX4's nearest is OFFBOARD
 }
 _AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
 _POSCTL_SUB = {"ORBIT": 1}  # PX4 flies DO_ORBIT as a POSCTL sub mode
@@ -46,6 +47,7 @@ class FlightMode(Enum):
     MISSION = ("AUTO", "MISSION")
     RETURN = ("AUTO", "RTL")
     LAND = ("AUTO", "LAND")
+    GUIDED = ("GUIDED", None)  # ArduPilot's: fly to targets the ground gives
 
     @property
     def custom_mode(self) -> int:
@@ -114,7 +116,55 @@ SENSORS = (
 )
 
 
-def heartbeat(state: VehicleState, mode: FlightMode) -> mav.MAVLink_heartbeat_message:
+# ArduCopter's flight modes (custom_mode numbers) for the ones this vehicle flies
+ARDUCOPTER_MODES = {
+    FlightMode.MANUAL: 0,  # STABILIZE
+    FlightMode.MISSION: 3,  # AUTO
+    FlightMode.GUIDED: 4,
+    FlightMode.TAKEOFF: 4,  # ArduCopter takes off in GUIDED
+    FlightMode.HOLD: 5,  # LOITER
+    FlightMode.READY: 5,
+    FlightMode.RETURN: 6,  # RTL
+    FlightMode.LAND: 9,
+    FlightMode.POSCTL: 16,  # POSHOLD
+    FlightMode.ORBIT: 5,  # (never: ArduCopter has no DO_ORBIT)
+    FlightMode.OFFBOARD: 4,
+}
+_FROM_ARDUCOPTER = {
+    0: FlightMode.MANUAL,
+    3: FlightMode.MISSION,
+    4: FlightMode.GUIDED,
+    5: FlightMode.HOLD,
+    6: FlightMode.RETURN,
+    9: FlightMode.LAND,
+    16: FlightMode.POSCTL,
+}
+
+
+def arducopter_mode(custom_mode: int) -> FlightMode | None:
+    return _FROM_ARDUCOPTER.get(int(custom_mode))
+
+
+def heartbeat(
+    state: VehicleState, mode: FlightMode, autopilot: str = "px4"
+) -> mav.MAVLink_heartbeat_message:
+    if autopilot == "ardupilot":
+        base = (
+            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        )
+        if state.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        if mode in (FlightMode.MISSION, FlightMode.GUIDED, FlightMode.RETURN):
+            base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        status = mav.MAV_STATE_ACTIVE if state.armed else mav.MAV_STATE_STANDBY
+        return mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_QUADROTOR,
+            mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base,
+            ARDUCOPTER_MODES[mode],
+            status,
+            3,
+        )
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if state.armed:
         base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
@@ -314,11 +364,18 @@ CAPABILITIES = (
 PX4_VERSION = (1, 15, 0)
 
 
-def autopilot_version(uid: int):
-    major, minor, patch = PX4_VERSION
+ARDUPILOT_CAPABILITIES = (
+    CAPABILITIES & ~mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+) | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+ARDUCOPTER_VERSION = (4, 5, 7)
+
+
+def autopilot_version(uid: int, autopilot: str = "px4"):
+    ardu = autopilot == "ardupilot"
+    major, minor, patch = ARDUCOPTER_VERSION if ardu else PX4_VERSION
     sw = (major << 24) | (minor << 16) | (patch << 8) | 255  # 255: a release
     return mav.MAVLink_autopilot_version_message(
-        CAPABILITIES,
+        ARDUPILOT_CAPABILITIES if ardu else CAPABILITIES,
         sw,
         sw,
         0,
@@ -326,8 +383,8 @@ def autopilot_version(uid: int):
         [0] * 8,
         [0] * 8,
         [0] * 8,
-        0x26AC,  # PX4's SITL vendor and product ids
-        0x0010,
+        0x1209 if ardu else 0x26AC,  # vendor and product ids of the SITLs
+        0x5740 if ardu else 0x0010,
         uid,
         [0] * 18,
     )
@@ -335,3 +392,14 @@ def autopilot_version(uid: int):
 
 def mission_current(seq: int, total: int, state: int):
     return mav.MAVLink_mission_current_message(seq, total, state, 0)
+
+
+def ekf_status_report():
+    """ArduPilot's EKF_STATUS_REPORT as a GPS-aided ArduCopter without a rangefinder
+    sends it: attitude, velocities, horizontal (relative, absolute, predicted) and
+    vertical position good; no terrain height, not in constant-position mode."""
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    return apm.MAVLink_ekf_status_report_message(
+        0x33F, 0.02, 0.03, 0.02, 0.05, 0.0, 0.0
+    )

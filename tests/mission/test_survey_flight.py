@@ -215,3 +215,18 @@ def test_no_vehicle_and_bad_input_are_user_errors(tmp_path):
             timeout=60,
         )
         assert r.returncode == 2 and r.stderr.startswith("survey: error:"), r.stderr
+
+
+def test_the_same_survey_flies_an_ardupilot(sitl_vehicle, tmp_path):
+    """Against the ArduCopter personality (silent until asked, item 0 as home, GUIDED
+    takeoff, ArduCopter's parameters): the same command flies the whole survey."""
+    v = sitl_vehicle("--autopilot", "ardupilot")
+    code, out = finish(survey(v, tmp_path))
+    assert code == 0, out
+    assert "connected: ardupilot" in out and "survey flown" in out
+    rows = read_log(tmp_path / "flight.csv")
+    ev = events(rows)
+    for e in ("arm", "video_start", "orbit_start", "orbit_end", "video_stop", "landed"):
+        assert e in ev, (e, ev)
+    assert from_home(rows, rows[-1]) < 1.5
+    assert "return altitude set to" in out  # RTL_ALT, an integer in centimetres

@@ -311,3 +311,54 @@ def test_orbit_and_roi_setpoints():
     vn, ve, _ = ap.state.velocity_ned_ms
     assert (n * ve - e * vn) < 0
     assert FlightMode.from_custom_mode(ap.encode(0).custom_mode) is FlightMode.ORBIT
+
+
+# --- ArduCopter's ways (--autopilot ardupilot) ---------------------------------------
+
+
+def test_ardupilot_is_silent_until_asked_and_honours_data_streams():
+    ap, g = vehicle(autopilot="ardupilot")
+    assert {m.get_type() for m in g.run(3.0)} == {"HEARTBEAT"}
+    assert ap.encode(0).autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+    g.send(
+        mav.MAVLink_request_data_stream_message(
+            1, 1, mav.MAV_DATA_STREAM_POSITION, 4, 1
+        )
+    )
+    got = [m.get_type() for m in g.run(5.0)]
+    assert got.count("GLOBAL_POSITION_INT") == pytest.approx(20, abs=1)
+    assert "HOME_POSITION" not in got and "ATTITUDE" not in got
+    g.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 193, 1e6)  # EKF_STATUS_REPORT
+    assert "EKF_STATUS_REPORT" in [m.get_type() for m in g.run(2.0)]
+    (rtl,) = g.send(mav.MAVLink_param_request_read_message(1, 1, b"RTL_ALT", -1))
+    assert rtl.param_value == 1500.0 and rtl.param_type == mav.MAV_PARAM_TYPE_INT32
+
+
+def test_ardupilot_takes_off_in_guided_and_auto_waits_for_mission_start():
+    ap, g = vehicle(autopilot="ardupilot")
+    items = [wp(0, 0, 0, ap), wp(20, 0, 10, ap), wp(20, 20, 10, ap)]  # item 0: home
+    upload(g, items)
+    auto = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)
+    guided = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+    assert g.command(mav.MAV_CMD_DO_SET_MODE, *auto)[0] == 0
+    assert g.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == mav.MAV_RESULT_DENIED
+    assert "Arm: Mode not armable" in g.texts()
+    g.command(mav.MAV_CMD_DO_SET_MODE, *guided)
+    assert g.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == 0
+    g.command(mav.MAV_CMD_DO_SET_MODE, *auto)
+    g.run(3.0)
+    assert ap.state.on_ground  # AUTO does not lift off the ground by itself
+    g.command(mav.MAV_CMD_DO_SET_MODE, *guided)
+    res, _ = g.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8.0)
+    assert res == 0
+    g.run(8.0)
+    assert -ap.state.position_ned_m[2] == pytest.approx(8.0, abs=0.3)
+    assert ap.encode(0).custom_mode == 4  # still GUIDED after the takeoff
+    g.command(mav.MAV_CMD_DO_SET_MODE, *auto)
+    out = g.run(40.0)
+    assert [m.seq for m in out if m.get_type() == "MISSION_ITEM_REACHED"] == [1, 2]
+    assert g.command(mav.MAV_CMD_DO_ORBIT, 5, 2)[0] == mav.MAV_RESULT_UNSUPPORTED
+    g.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0)
+    assert g.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8.0)[0] == (
+        mav.MAV_RESULT_FAILED
+    )

@@ -38,7 +38,7 @@ def wire(msg):
     return out[0]
 
 
-@pytest.mark.parametrize("mode", list(FlightMode))
+@pytest.mark.parametrize("mode", [m for m in FlightMode if m is not FlightMode.GUIDED])
 def test_px4_mode_encoding_round_trips(mode):
     hb = wire(heartbeat(VehicleState(armed=True), mode))
     assert hb.autopilot == mav.MAV_AUTOPILOT_PX4 and hb.type == mav.MAV_TYPE_QUADROTOR
@@ -116,3 +116,24 @@ def test_attitude_reports_heading_and_tilt_against_the_wind():
     assert m.yaw == pytest.approx(-math.pi / 2, abs=1e-6)  # west, in -pi..pi
     assert m.pitch < -0.03  # heading into a wind from the west: nose down, into it
     assert abs(m.roll) < 1e-6
+
+
+def test_arducopter_modes_as_ardupilot_sends_them():
+    from sitl.protocol import arducopter_mode
+
+    for mode, number in (
+        (FlightMode.MISSION, 3),
+        (FlightMode.GUIDED, 4),
+        (FlightMode.HOLD, 5),
+        (FlightMode.RETURN, 6),
+        (FlightMode.LAND, 9),
+    ):
+        hb = wire(heartbeat(VehicleState(armed=True), mode, "ardupilot"))
+        assert (
+            hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == number
+        )
+        assert arducopter_mode(number) is mode
+    assert (
+        wire(heartbeat(VehicleState(), FlightMode.TAKEOFF, "ardupilot")).custom_mode
+        == 4
+    )

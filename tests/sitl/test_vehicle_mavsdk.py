@@ -398,3 +398,41 @@ def test_gusts_shake_but_hold(sitl_vehicle):
             assert max(abs(a - 10.0) for a in alts) < 0.5
 
     fly(go())
+
+
+def test_ardupilot_personality_as_mavsdk_sees_it(sitl_vehicle):
+    """--autopilot ardupilot: MAVSDK sees ArduPilot; nothing streams until asked;
+    ArduCopter's parameters; GUIDED shows as Offboard; no DO_ORBIT."""
+    v = sitl_vehicle("--autopilot", "ardupilot")
+
+    async def go():
+        async with await Ground.connect(v.url) as g:
+            assert (await g.system.autopilot_type()).name == "ARDUPILOT"
+            rec = g.record()
+            await asyncio.sleep(1.0)
+            assert rec.samples == []  # silent until asked
+            await g.telemetry.set_rate_position(10.0)
+            await g.telemetry.set_rate_health(1.0)
+            await g.telemetry.set_rate_home(1.0)
+            await g.until(lambda: len(rec.samples) > 5, 5, "positions once asked")
+            assert await g.param.get_param_int("RTL_ALT") == 1500
+            await g.ready()
+            await g.action.set_takeoff_altitude(8.0)
+            await g.action.arm()
+            await g.action.takeoff()
+            await g.until(lambda: rec.samples[-1].rel_alt_m > 7.5, 20, "takeoff")
+            assert rec.mode == "OFFBOARD"  # ArduCopter's GUIDED, as MAVSDK names it
+            with pytest.raises(ActionError):
+                await g.action.do_orbit(
+                    10.0,
+                    2.0,
+                    OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER,
+                    LAT0,
+                    LON0,
+                    ALT0 + 8.0,
+                )
+            await g.action.return_to_launch()
+            await g.until(g.landed, 40, "landed")
+            assert dist_home(rec.samples[-1]) < 1.5
+
+    fly(go())
