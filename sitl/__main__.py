@@ -158,8 +158,64 @@ def _vehicle_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="stop after S seconds of vehicle time",
     )
+    c = p.add_argument_group("the camera (with --plot)")
+    c.add_argument(
+        "--plot",
+        metavar="PLOT.geojson",
+        help="fill this plot with a maize field and fly a camera over it",
+    )
+    c.add_argument(
+        "--sd-card",
+        default="sdcard",
+        metavar="DIR",
+        help="the camera's SD card: videos in DCIM/100MEDIA, the field's "
+        "truth in truth/ (default %(default)s)",
+    )
+    c.add_argument("--frame-size", default="640x360", metavar="WxH")
+    c.add_argument("--fps", type=float, default=10.0, help="frame rate (default 10)")
+    c.add_argument("--lens-k1", type=float, default=0.0, help="radial distortion")
+    c.add_argument(
+        "--camera-drift-ppm",
+        type=float,
+        default=50.0,
+        help="the camera clock's rate error (default 50 ppm)",
+    )
+    c.add_argument("--no-shadows", action="store_true")
     p.add_argument("-q", "--quiet", action="store_true", help="no console log")
     return p
+
+
+def _camera(a, ap, p):
+    """The camera component, its world and the truth on the SD card."""
+    from mission.plot import PlotError, read_plot
+    from sitl.camera_component import CameraComponent, CameraConfig
+    from sitl.world import World, write_truth
+
+    try:
+        w, h = (int(v) for v in a.frame_size.lower().split("x"))
+    except ValueError:
+        p.error(f"--frame-size {a.frame_size!r}: expected WxH, e.g. 640x360")
+    if not (16 <= w <= 4096 and 16 <= h <= 4096) or not 0.5 <= a.fps <= 120:
+        p.error("--frame-size or --fps out of range")
+    try:
+        plot = read_plot(a.plot)
+    except PlotError as e:
+        p.error(str(e))
+    world = World(plot, a.seed)
+    sd = Path(a.sd_card)
+    write_truth(world, sd)
+    cfg = CameraConfig(
+        Path(a.plot),
+        sd,
+        w,
+        h,
+        a.fps,
+        a.seed,
+        a.lens_k1,
+        not a.no_shadows,
+        drift_ppm=a.camera_drift_ppm,
+    )
+    return CameraComponent(ap, cfg, world.frame)
 
 
 def _vehicle(argv: list[str]) -> int:
@@ -204,8 +260,13 @@ def _vehicle(argv: list[str]) -> int:
     except LinkError as e:
         print(f"sitl: error: {e}", file=sys.stderr)
         return 2
+    components = [_camera(a, ap, p)] if a.plot else []
     sim = Simulator(
-        ap, link, SimClock(cfg.dt_s, a.speedup), log=None if a.quiet else print
+        ap,
+        link,
+        SimClock(cfg.dt_s, a.speedup),
+        components=components,
+        log=None if a.quiet else print,
     )
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
@@ -222,6 +283,8 @@ def _vehicle(argv: list[str]) -> int:
         pass
     finally:
         link.close()
+        for c in components:  # finish and finalize the videos recorded
+            c.close()
     return 0
 
 

@@ -93,6 +93,10 @@ class Autopilot(GroundMessages):
         self.last_gcs_s: float | None = None
         self.last_gcs_wall: float | None = None
         self.first_armed_s: float | None = None  # for faults timed from arming
+        # what attached components (the camera's gimbal) let the autopilot say and do,
+        # as PX4 acts as the gimbal manager of a MAVLink gimbal
+        self.extra_messages: dict = {}
+        self.extra_commands: dict = {}
         self.camera_events: list[Event] = []  # for the camera component
         self._mission_wait: tuple[float, int] | None = None  # (wall, retries)
         self._limits = self._limits_from_params()
@@ -399,6 +403,8 @@ class Autopilot(GroundMessages):
             )
         if message_id == 193 and self.ardupilot:  # EKF_STATUS_REPORT
             return pr.ekf_status_report()
+        if message_id in self.extra_messages:  # e.g. the gimbal manager's
+            return self.extra_messages[message_id]()
         return None
 
     def power_w(self) -> float:

@@ -138,6 +138,8 @@ class GroundMessages:
         if self.cfg.faults.rejects(cmd, p[0]):
             text = f"Command {cmd} denied (simulated fault)"
             return DENIED, [pr.statustext(mav.MAV_SEVERITY_WARNING, text)]
+        if cmd in self.extra_commands:
+            return self.extra_commands[cmd](p), []
         if self.ardupilot:
             answer = self._arducopter(cmd, p)
             if answer is not None:

@@ -5,6 +5,7 @@ ground station are echoed to the console with their vehicle time.
 
 from __future__ import annotations
 
+import os
 import select
 import time
 from collections.abc import Callable
@@ -13,6 +14,8 @@ from dataclasses import dataclass, field
 from sitl.autopilot import COMPID, Autopilot
 from sitl.clock import SimClock
 from sitl.link import UdpLink
+
+DEBUG = bool(os.environ.get("SITL_DEBUG"))  # echo every command that arrives
 
 
 @dataclass
@@ -40,6 +43,10 @@ class Simulator:
     def _receive(self) -> None:
         wall = time.monotonic()
         for m in self.link.receive():
+            if DEBUG and m.get_type() in ("COMMAND_LONG", "COMMAND_INT"):  # noqa: SIM102
+                self._say(
+                    f"<- {m.get_type()} {m.command} to {m.target_component} p1={m.param1}"
+                )
             try:
                 self._send(self.autopilot.handle(m, wall))
                 for c in self.components:

@@ -1,0 +1,385 @@
+"""The camera and its gimbal on the vehicle: MAVLink component 100, as MAVSDK's
+camera and gimbal plugins expect one (the camera protocol and gimbal protocol v2).
+
+It answers CAMERA_INFORMATION, CAMERA_SETTINGS, STORAGE_INFORMATION,
+CAMERA_CAPTURE_STATUS and GIMBAL_MANAGER_INFORMATION requests, acknowledges
+VIDEO_START_CAPTURE / VIDEO_STOP_CAPTURE (from a ground station or from the
+mission), and streams its heartbeat, GIMBAL_MANAGER_STATUS and
+GIMBAL_DEVICE_ATTITUDE_STATUS. The gimbal holds the autopilot's region of interest
+while one is set, else the pitch it was given. While recording it takes a frame
+every 1/fps of its own clock (which runs ``drift_ppm`` fast and starts
+``start_latency_s`` after the command, as cameras do) and hands each pose to the
+recorder.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.recorder import FrameJob, Recorder
+
+COMPID = mav.MAV_COMP_ID_CAMERA  # 100
+A, DENIED, UNSUPPORTED = (
+    mav.MAV_RESULT_ACCEPTED,
+    mav.MAV_RESULT_DENIED,
+    mav.MAV_RESULT_UNSUPPORTED,
+)
+PITCH_RANGE_DEG = (-90.0, 20.0)
+SLEW_DPS = 90.0
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    plot_path: Path
+    sd_card: Path
+    width_px: int = 640
+    height_px: int = 360
+    fps: float = 10.0
+    seed: int = 0
+    k1: float = 0.0  # lens distortion
+    shadows: bool = True
+    start_latency_s: float = 0.25
+    drift_ppm: float = 50.0
+
+
+def _q(roll, pitch, yaw):
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+class CameraComponent:
+    compid = COMPID
+
+    def __init__(self, autopilot, cfg: CameraConfig, world_frame):
+        from sitl.camera import Intrinsics
+
+        self.ap, self.cfg = autopilot, cfg
+        self.intr = Intrinsics(cfg.width_px, cfg.height_px)
+        self.world_frame = world_frame  # LocalFrame about the plot centre
+        self.recorder = Recorder(
+            cfg.plot_path, cfg.seed, cfg.width_px, cfg.height_px, cfg.k1, cfg.shadows
+        )
+        self.pitch_deg, self.yaw_deg = -45.0, 0.0  # gimbal, absolute (earth frame)
+        self.commanded_pitch_deg = -45.0
+        self.recording = False
+        self.rec_start_s = 0.0
+        self.next_frame = 0
+        self.video_count = 0
+        self._next_hb = self._next_att = self._next_status = 0.0
+        self._last_yaw = None
+        # the autopilot is the gimbal manager, this component the gimbal device
+        autopilot.extra_messages[mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION] = (
+            lambda: self.encode(mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION)
+        )
+        autopilot.extra_messages[mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS] = (
+            self._manager_status
+        )
+        autopilot.streams.set_interval(mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS, 1e6)
+        autopilot.extra_commands[mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW] = (
+            self._pitchyaw
+        )
+        autopilot.extra_commands[mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE] = lambda p: A
+
+    # --- from the ground ---------------------------------------------------------
+
+    def handle(self, m, wall_s=None) -> list:
+        kind = m.get_type()
+        tc = getattr(m, "target_component", None)
+        if kind not in ("COMMAND_LONG", "COMMAND_INT", "GIMBAL_MANAGER_SET_PITCHYAW"):
+            return []
+        if tc not in (0, COMPID) or getattr(m, "target_system", 1) not in (0, 1):
+            return []
+        if kind == "GIMBAL_MANAGER_SET_PITCHYAW":
+            if math.isfinite(m.pitch):
+                self.commanded_pitch_deg = math.degrees(m.pitch)
+            return []
+        cmd = m.command
+        p = (m.param1, m.param2, m.param3, m.param4)
+        res, extra = self._command(cmd, p, broadcast=tc == 0)
+        if res is None:
+            return []
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        return [mav.MAVLink_command_ack_message(cmd, res, 0, 0, *src), *extra]
+
+    def _command(self, cmd: int, p, broadcast: bool):
+        """(result, extra messages); result None: not for a camera (say nothing)."""
+        requests = {
+            mav.MAV_CMD_REQUEST_CAMERA_INFORMATION: mav.MAVLINK_MSG_ID_CAMERA_INFORMATION,
+            mav.MAV_CMD_REQUEST_CAMERA_SETTINGS: mav.MAVLINK_MSG_ID_CAMERA_SETTINGS,
+            mav.MAV_CMD_REQUEST_STORAGE_INFORMATION: mav.MAVLINK_MSG_ID_STORAGE_INFORMATION,
+            mav.MAV_CMD_REQUEST_CAMERA_CAPTURE_STATUS: mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS,
+        }
+        if cmd in requests or cmd == mav.MAV_CMD_REQUEST_MESSAGE:
+            mid = requests.get(cmd, int(p[0]) if math.isfinite(p[0]) else -1)
+            msg = self.encode(mid)
+            if msg is None:
+                return (None if broadcast else UNSUPPORTED), []
+            return A, [msg]
+        if broadcast:  # commands to every component: the autopilot answers those
+            return None, []
+        if cmd == mav.MAV_CMD_VIDEO_START_CAPTURE:
+            return (A, self.start()) if not self.recording else (DENIED, [])
+        if cmd == mav.MAV_CMD_VIDEO_STOP_CAPTURE:
+            return (A, self.stop()) if self.recording else (DENIED, [])
+        if cmd in (
+            mav.MAV_CMD_SET_CAMERA_MODE,
+            mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        ):
+            return A, []
+        if cmd == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
+            if math.isfinite(p[0]):
+                self.commanded_pitch_deg = max(
+                    min(p[0], PITCH_RANGE_DEG[1]), PITCH_RANGE_DEG[0]
+                )
+            return A, []
+        return UNSUPPORTED, []
+
+    # --- recording ---------------------------------------------------------------
+
+    def start(self) -> list:
+        self.video_count += 1
+        path = (
+            self.cfg.sd_card / "DCIM" / "100MEDIA" / f"VID_{self.video_count:04d}.MP4"
+        )
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.recorder.open(path, self.cfg.fps)
+        self.recording, self.rec_start_s, self.next_frame = True, self.ap.time_s, 0
+        return [self.encode(mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS)]
+
+    def stop(self) -> list:
+        self.recorder.close_file()
+        self.recording = False
+        return [self.encode(mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS)]
+
+    def _frame_time(self, k: int) -> float:
+        """Vehicle time of frame k: the camera's clock runs drift_ppm fast."""
+        return (
+            self.rec_start_s
+            + self.cfg.start_latency_s
+            + k / (self.cfg.fps * (1 + self.cfg.drift_ppm * 1e-6))
+        )
+
+    def _camera_pose(self) -> FrameJob:
+        ap = self.ap
+        n, e, d = ap.state.position_ned_m  # the truth: the camera sees where it is
+        lat, lon, alt = ap.cfg.home.to_global((n, e, d))
+        pe, pn = self.world_frame.to_local(lat, lon)
+        up = alt - ap.cfg.home.alt_amsl_m
+        roll, pitch = (0.0, 0.0)  # a gimbal holds the camera level
+        yaw_rate = (
+            0.0
+            if self._last_yaw is None
+            else ((self.yaw_deg - self._last_yaw + 180) % 360 - 180) / ap.cfg.dt_s
+        )
+        return FrameJob(
+            self.next_frame,
+            ap.time_s,
+            (pe, pn, up + 0.1),
+            self.yaw_deg,
+            self.pitch_deg,
+            roll + pitch,
+            yaw_rate,
+        )
+
+    # --- each step -----------------------------------------------------------------
+
+    def step(self, wall_s=None) -> list:
+        ap, t, out = self.ap, self.ap.time_s, []
+        for ev in ap.camera_events:
+            out += self._mission_item(ev.item)
+        ap.camera_events.clear()
+        self._point_gimbal()
+        if self.recording:
+            while self._frame_time(self.next_frame) <= t + 1e-9:
+                self.recorder.frame(self._camera_pose())
+                self.next_frame += 1
+        self._last_yaw = self.yaw_deg
+        if t >= self._next_hb:
+            self._next_hb = t + 1.0
+            out.append(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_CAMERA,
+                    mav.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mav.MAV_STATE_ACTIVE,
+                    3,
+                )
+            )
+        if t >= self._next_att:
+            self._next_att = t + 0.1
+            out.append(self._attitude_status())
+        if t >= self._next_status:
+            self._next_status = t + 1.0
+            if self.recording:
+                out.append(self.encode(mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS))
+        self.recorder.poll()
+        return out
+
+    def _pitchyaw(self, p) -> int:
+        if math.isfinite(p[0]):
+            lo, hi = PITCH_RANGE_DEG
+            self.commanded_pitch_deg = max(min(p[0], hi), lo)
+        return A
+
+    def _mission_item(self, it) -> list:
+        if it.command == mav.MAV_CMD_VIDEO_START_CAPTURE and not self.recording:
+            return self.start()
+        if it.command == mav.MAV_CMD_VIDEO_STOP_CAPTURE and self.recording:
+            return self.stop()
+        if it.command == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW and math.isfinite(
+            it.param1
+        ):
+            self.commanded_pitch_deg = it.param1
+        return []
+
+    def _point_gimbal(self) -> None:
+        """Towards the ROI while the autopilot has one, else the commanded pitch with
+        the vehicle's heading; at the gimbal's slew rate."""
+        ap = self.ap
+        roi = ap.nav.roi_ned_m
+        est = ap.estimate.position_ned_m
+        if roi is not None:
+            dn, de, dd = roi[0] - est[0], roi[1] - est[1], roi[2] - est[2]
+            want_yaw = math.degrees(math.atan2(de, dn)) % 360
+            want_pitch = -math.degrees(math.atan2(dd, math.hypot(dn, de)))
+        else:
+            want_yaw, want_pitch = ap.state.yaw_deg, self.commanded_pitch_deg
+        want_pitch = max(min(want_pitch, PITCH_RANGE_DEG[1]), PITCH_RANGE_DEG[0])
+        step = SLEW_DPS * ap.cfg.dt_s
+        dy = (want_yaw - self.yaw_deg + 180) % 360 - 180
+        self.yaw_deg = (self.yaw_deg + max(-step, min(step, dy))) % 360
+        self.pitch_deg += max(-step, min(step, want_pitch - self.pitch_deg))
+
+    # --- messages ------------------------------------------------------------------
+
+    def _boot_ms(self) -> int:
+        return int(round(self.ap.time_s * 1000))
+
+    def _attitude_status(self):
+        return mav.MAVLink_gimbal_device_attitude_status_message(
+            0,
+            0,
+            self._boot_ms(),
+            mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME,
+            _q(0.0, math.radians(self.pitch_deg), math.radians(self.yaw_deg)),
+            0.0,
+            0.0,
+            0.0,
+            0,
+            math.nan,
+            math.nan,
+            COMPID,
+        )
+
+    def _manager_status(self):
+        return mav.MAVLink_gimbal_manager_status_message(
+            self._boot_ms(),
+            mav.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME,
+            COMPID,
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def encode(self, mid: int):
+        c, t = self.intr, self._boot_ms()
+        if mid == mav.MAVLINK_MSG_ID_CAMERA_INFORMATION:
+            return mav.MAVLink_camera_information_message(
+                t,
+                list(b"maize-survey".ljust(32, b"\0")),
+                list(b"SimCam 1".ljust(32, b"\0")),
+                1,
+                c.focal_mm,
+                c.sensor_w_mm,
+                c.sensor_h_mm,
+                c.width_px,
+                c.height_px,
+                0,
+                mav.CAMERA_CAP_FLAGS_CAPTURE_VIDEO,
+                0,
+                b"",
+                COMPID,
+                0,
+            )
+        if mid == mav.MAVLINK_MSG_ID_CAMERA_SETTINGS:
+            return mav.MAVLink_camera_settings_message(
+                t, mav.CAMERA_MODE_VIDEO, 1.0, math.nan, 0
+            )
+        if mid == mav.MAVLINK_MSG_ID_STORAGE_INFORMATION:
+            return mav.MAVLink_storage_information_message(
+                t,
+                1,
+                1,
+                mav.STORAGE_STATUS_READY,
+                65536.0,
+                0.0,
+                65536.0,
+                90.0,
+                60.0,
+                mav.STORAGE_TYPE_MICROSD,
+                b"SD",
+                0,
+            )
+        if mid == mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS:
+            rec_ms = (
+                int((self.ap.time_s - self.rec_start_s) * 1000) if self.recording else 0
+            )
+            return mav.MAVLink_camera_capture_status_message(
+                t, 0, 1 if self.recording else 0, 0.0, rec_ms, 65536.0, 0, 0
+            )
+        if mid == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
+            lo, hi = (math.radians(a) for a in PITCH_RANGE_DEG)
+            flags = (
+                mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS
+                | mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS
+                | mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_FOLLOW
+            )
+            return mav.MAVLink_gimbal_device_information_message(
+                t,
+                b"maize-survey",
+                b"SimGimbal 1",
+                b"",
+                1,
+                1,
+                100,
+                flags,
+                0,
+                0.0,
+                0.0,
+                lo,
+                hi,
+                -math.pi,
+                math.pi,
+                0,
+                0,
+            )
+        if mid == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
+            flags = (
+                mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS
+                | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
+                | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_FOLLOW
+                | mav.GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL
+            )
+            lo, hi = (math.radians(a) for a in PITCH_RANGE_DEG)
+            return mav.MAVLink_gimbal_manager_information_message(
+                t, flags, COMPID, 0.0, 0.0, lo, hi, -math.pi, math.pi
+            )
+        return None
+
+    def close(self) -> None:
+        if self.recording:
+            self.stop()
+        self.recorder.shutdown()
