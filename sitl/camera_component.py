@@ -96,13 +96,13 @@ class CameraComponent:
     def handle(self, m, wall_s=None) -> list:
         kind = m.get_type()
         tc = getattr(m, "target_component", None)
-        if kind not in ("COMMAND_LONG", "COMMAND_INT", "GIMBAL_MANAGER_SET_PITCHYAW"):
+        if getattr(m, "target_system", 1) not in (0, 1):
             return []
-        if tc not in (0, COMPID) or getattr(m, "target_system", 1) not in (0, 1):
+        if kind in ("GIMBAL_MANAGER_SET_PITCHYAW", "GIMBAL_MANAGER_SET_ATTITUDE"):
+            if tc in (0, 1, COMPID):  # to the manager (the autopilot) or to us
+                self._set_attitude(m)
             return []
-        if kind == "GIMBAL_MANAGER_SET_PITCHYAW":
-            if math.isfinite(m.pitch):
-                self.commanded_pitch_deg = math.degrees(m.pitch)
+        if kind not in ("COMMAND_LONG", "COMMAND_INT") or tc not in (0, COMPID):
             return []
         cmd = m.command
         p = (m.param1, m.param2, m.param3, m.param4)
@@ -122,6 +122,8 @@ class CameraComponent:
         }
         if cmd in requests or cmd == mav.MAV_CMD_REQUEST_MESSAGE:
             mid = requests.get(cmd, int(p[0]) if math.isfinite(p[0]) else -1)
+            if mid == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
+                return (None if broadcast else UNSUPPORTED), []  # the autopilot's
             msg = self.encode(mid)
             if msg is None:
                 return (None if broadcast else UNSUPPORTED), []
@@ -219,13 +221,24 @@ class CameraComponent:
             )
         if t >= self._next_att:
             self._next_att = t + 0.1
-            out.append(self._attitude_status())
+            out.append(self._attitude_status(0))
+            out.append((1, self._attitude_status(COMPID)))  # as the manager relays it
         if t >= self._next_status:
             self._next_status = t + 1.0
             if self.recording:
                 out.append(self.encode(mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS))
         self.recorder.poll()
         return out
+
+    def _set_attitude(self, m) -> None:
+        if m.get_type() == "GIMBAL_MANAGER_SET_PITCHYAW":
+            pitch = math.degrees(m.pitch)
+        else:  # a quaternion: its pitch
+            w, x, y, z = m.q
+            pitch = math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))))
+        if math.isfinite(pitch):
+            lo, hi = PITCH_RANGE_DEG
+            self.commanded_pitch_deg = max(min(pitch, hi), lo)
 
     def _pitchyaw(self, p) -> int:
         if math.isfinite(p[0]):
@@ -267,7 +280,7 @@ class CameraComponent:
     def _boot_ms(self) -> int:
         return int(round(self.ap.time_s * 1000))
 
-    def _attitude_status(self):
+    def _attitude_status(self, device_id: int):
         return mav.MAVLink_gimbal_device_attitude_status_message(
             0,
             0,
@@ -280,7 +293,7 @@ class CameraComponent:
             0,
             math.nan,
             math.nan,
-            COMPID,
+            device_id,  # 0: this component itself
         )
 
     def _manager_status(self):

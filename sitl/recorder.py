@@ -90,8 +90,16 @@ def _worker(
             return
 
 
-POSE_COLUMNS = ("index", "vehicle_time_s", "e_m", "n_m", "u_m", "yaw_deg", "pitch_deg",
-                "roll_deg")
+POSE_COLUMNS = (
+    "index",
+    "vehicle_time_s",
+    "e_m",
+    "n_m",
+    "u_m",
+    "yaw_deg",
+    "pitch_deg",
+    "roll_deg",
+)
 
 
 def _write_poses(path: Path, poses: list[FrameJob]) -> None:
@@ -104,9 +112,16 @@ def _write_poses(path: Path, poses: list[FrameJob]) -> None:
         w = csv.writer(f)
         w.writerow(POSE_COLUMNS)
         for p in poses:
-            w.writerow((p.index, f"{p.vehicle_time_s:.4f}",
-                        *(f"{v:.4f}" for v in p.position_enu_m),
-                        f"{p.yaw_deg:.3f}", f"{p.pitch_deg:.3f}", f"{p.roll_deg:.3f}"))
+            w.writerow(
+                (
+                    p.index,
+                    f"{p.vehicle_time_s:.4f}",
+                    *(f"{v:.4f}" for v in p.position_enu_m),
+                    f"{p.yaw_deg:.3f}",
+                    f"{p.pitch_deg:.3f}",
+                    f"{p.roll_deg:.3f}",
+                )
+            )
 
 
 class Recorder:

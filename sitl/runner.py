@@ -33,6 +33,9 @@ class Simulator:
         for m in msgs:
             if m is None:
                 continue
+            if isinstance(m, tuple):  # a component speaking for another (the manager)
+                self.link.send(m[1], m[0])
+                continue
             self.link.send(m, compid)
             if self.log and m.get_type() == "STATUSTEXT":
                 self._say(m.text)

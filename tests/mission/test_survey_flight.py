@@ -230,3 +230,75 @@ def test_the_same_survey_flies_an_ardupilot(sitl_vehicle, tmp_path):
         assert e in ev, (e, ev)
     assert from_home(rows, rows[-1]) < 1.5
     assert "return altitude set to" in out  # RTL_ALT, an integer in centimetres
+
+
+def test_survey_with_the_camera_leaves_video_and_truth_on_the_card(
+    sitl_vehicle, tmp_path
+):
+    """`survey plot` over the simulated field: the SD card then holds the video the
+    mission started and stopped, and the field's truth; truth plants projected
+    through the logged pose and the camera model land on plant-coloured pixels."""
+    import json
+
+    import cv2
+    import numpy as np
+
+    from sitl.camera import Intrinsics, Pose
+    from tests.sitl.test_camera import _green, project
+
+    sd = tmp_path / "sd"
+    v = sitl_vehicle(
+        "--plot",
+        str(EXAMPLE),
+        "--sd-card",
+        str(sd),
+        "--fps",
+        "5",
+        "--frame-size",
+        "320x180",
+    )
+    code, out = finish(survey(v, tmp_path / "survey"))
+    assert code == 0, out
+    assert "camera: the vehicle's own (SimCam 1" in out
+    video = sd / "DCIM" / "100MEDIA" / "VID_0001.MP4"
+    t0 = time.monotonic()
+    while not video.exists() and time.monotonic() - t0 < 120:
+        time.sleep(0.2)
+    rows = read_log(tmp_path / "survey" / "flight.csv")
+    t_ms = np.array([int(r["time_boot_ms"]) for r in rows])
+    start = next(int(r["time_boot_ms"]) for r in rows if "video_start" in r["event"])
+    stop = next(int(r["time_boot_ms"]) for r in rows if "video_stop" in r["event"])
+    cap = cv2.VideoCapture(str(video))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    assert abs(n - (stop - start) / 1000 * 5) <= 3
+    plot = read_plot(EXAMPLE)
+    frame = LocalFrame(*plot.centre_lat_lon_deg)
+    truth = json.loads((sd / "truth" / "truth.geojson").read_text())["features"]
+    assert len(truth) > 500
+    plants = []
+    for f in truth:
+        lon, lat = f["geometry"]["coordinates"]
+        plants.append((*frame.to_local(lat, lon), 0.8 * f["properties"]["height_m"]))
+    plants = np.array(plants)
+    a = math.radians(plot.row_azimuth_deg)
+    beside = plants + 9.0 * np.array([math.cos(a), -math.sin(a), 0.0])
+    intr = Intrinsics(320, 180)
+    on, off = [], []
+    for k in range(0, n, max(1, n // 8)):
+        cap.set(cv2.CAP_PROP_POS_FRAMES, k)
+        ok, img = cap.read()
+        assert ok
+        tk = start + 1000.0 * k / 5
+        col = {}
+        for c in ("lat", "lon", "alt_rel", "gimbal_pitch"):  # gimbal: from the start
+            have = [(t, float(r[c])) for t, r in zip(t_ms, rows) if r[c] != ""]
+            col[c] = np.interp(tk, [h[0] for h in have], [h[1] for h in have])
+        yaws = np.unwrap(np.radians([float(r["yaw"]) for r in rows]))
+        yaw = math.degrees(np.interp(tk, t_ms, yaws)) % 360
+        e, nn = frame.to_local(col["lat"], col["lon"])
+        pose = Pose((e, nn, col["alt_rel"]), yaw, col["gimbal_pitch"])
+        uv, vis = project(intr, pose, plants)
+        on.append(_green(img, uv[vis]).mean())
+        uv, vis = project(intr, pose, beside)
+        off.append(_green(img, uv[vis]).mean())
+    assert np.mean(on) > 0.85 and np.mean(off) < 0.15, (on, off)
