@@ -15,3 +15,11 @@ class LocateError(ProcessingError):
 
 class EvaluationError(ProcessingError):
     """Plant or truth tables that cannot be compared."""
+
+
+class VideoError(ProcessingError):
+    """A video that cannot be used: missing, not a video, truncated, unreadable."""
+
+
+class FlightLogError(ProcessingError):
+    """A flight log that cannot be used: missing columns, no samples, gaps, no video."""
