@@ -89,7 +89,10 @@ class CameraComponent:
         autopilot.extra_commands[mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW] = (
             self._pitchyaw
         )
-        autopilot.extra_commands[mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE] = lambda p: A
+        autopilot.extra_commands[mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE] = (
+            self._configure
+        )
+        self.primary = (0, 0)  # (sysid, compid) in control of the gimbal
 
     # --- from the ground ---------------------------------------------------------
 
@@ -240,6 +243,16 @@ class CameraComponent:
             lo, hi = PITCH_RANGE_DEG
             self.commanded_pitch_deg = max(min(pitch, hi), lo)
 
+    def _configure(self, p) -> int:
+        """DO_GIMBAL_MANAGER_CONFIGURE: who controls the gimbal (-1 leave, -3 let go)."""
+        if math.isfinite(p[0]) and math.isfinite(p[1]):
+            sysid, compid = int(p[0]), int(p[1])
+            if sysid >= 0:
+                self.primary = (sysid, max(compid, 0))
+            elif sysid == -3:
+                self.primary = (0, 0)
+        return A
+
     def _pitchyaw(self, p) -> int:
         if math.isfinite(p[0]):
             lo, hi = PITCH_RANGE_DEG
@@ -301,8 +314,7 @@ class CameraComponent:
             self._boot_ms(),
             mav.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME,
             COMPID,
-            0,
-            0,
+            *self.primary,
             0,
             0,
         )

@@ -65,6 +65,11 @@ def test_camera_and_gimbal_in_mavsdk_and_the_video_on_the_card(sitl_vehicle, tmp
             gl = await first(gim.subscribe_gimbal_list(), lambda x: x.gimbals, 15)
             gid = gl.gimbals[0].gimbal_id
             await gim.take_control(gid, ControlMode.PRIMARY)
+            await first(
+                gim.subscribe_control_status(),
+                lambda c: c.sysid_primary_control == 245,
+                10,
+            )  # MAVSDK's own
             await gim.set_angles(
                 gid, 0.0, -70.0, 0.0, GimbalMode.YAW_FOLLOW, SendMode.ONCE
             )
