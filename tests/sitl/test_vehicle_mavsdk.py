@@ -166,6 +166,7 @@ def test_arm_refused_until_ready_then_accepted(sitl_vehicle):
     async def go():
         async with await Ground.connect(v.url) as g:
             g.record()
+            await asyncio.sleep(0.5)  # the status-text subscription is live: 5 s of 40
             with pytest.raises(ActionError) as e:
                 await g.action.arm()
             assert e.value.result.name == "COMMAND_DENIED"
