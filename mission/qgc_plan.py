@@ -1,9 +1,9 @@
 """The orbit as MAVLink mission items, and as QGroundControl's `.plan` JSON.
 
 The mission is portable between PX4 and ArduPilot (DESIGN.md, "Plan"): takeoff,
-cruise speed, the lead-in to the ring, DO_SET_ROI_LOCATION on the plot centre, orbit
-speed, video start, the ring of waypoints (the loop closed), video stop, ROI none,
-return to launch. ArduPilot reads mission item 0 as home, so for it a home item is
+cruise speed, DO_SET_ROI_LOCATION on the plot centre, gimbal pitch, video start, the
+lead-in to the ring, orbit speed, the ring of waypoints (the loop closed), video stop,
+ROI none, return to launch. ArduPilot reads mission item 0 as home, so for it a home item is
 put first (``for_autopilot``). Altitudes are relative to the launch point.
 """
 
@@ -61,9 +61,11 @@ def mission_items(plan: OrbitPlan) -> list[Item]:
             round(plan.roi_alt_m, 2),
         ),
         Item(DO_GIMBAL_PITCHYAW, params=(plan.gimbal_pitch_deg, NAN, NAN, NAN)),
+        # video from the straight lead-in on: on the circle alone a clock offset
+        # between camera and log looks like a turn of the whole orbit
+        Item(VIDEO_START, params=(0.0, 0.0, 0.0, 0.0), tag="video_start"),
         Item(NAV_WAYPOINT, FRAME_REL, (0.0, 2.0, 0.0, NAN), *ring[0], alt, "lead_in"),
         Item(DO_CHANGE_SPEED, params=(1.0, round(plan.speed_ms, 2), -1.0, 0.0)),
-        Item(VIDEO_START, params=(0.0, 0.0, 0.0, 0.0), tag="video_start"),
     ]
     for k, (lat, lon) in enumerate(ring[1:], start=1):
         tag = "orbit_start" if k == 1 else ("orbit_end" if k == len(ring) - 1 else "")

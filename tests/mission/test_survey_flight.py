@@ -284,7 +284,9 @@ def test_survey_with_the_camera_leaves_video_and_truth_on_the_card(
     beside = plants + 9.0 * np.array([math.cos(a), -math.sin(a), 0.0])
     intr = Intrinsics(320, 180)
     on, off = [], []
-    for k in range(0, n, max(1, n // 8)):
+    ring0 = next(int(r["time_boot_ms"]) for r in rows if "orbit_start" in r["event"])
+    k0 = math.ceil((ring0 - start) / 1000 * 5)  # on the ring: the gimbal has settled
+    for k in range(k0, n, max(1, (n - k0) // 8)):
         cap.set(cv2.CAP_PROP_POS_FRAMES, k)
         ok, img = cap.read()
         assert ok
