@@ -64,7 +64,9 @@ def test_orbit_frames_register_and_georegister(orbit):
         [geo.centres_enu_m[n] - truth[n] - gps_offset for n in model.registered]
     )
     assert geo.rms_m < 0.8
-    assert np.linalg.norm(err, axis=1).mean() < 0.3  # the noise averages out
+    # 0.3 m of noise per axis on each of ~56 positions: the fit's own error is
+    # 0.2-0.3 m (it varies with pycolmap's RANSAC from run to run)
+    assert np.linalg.norm(err, axis=1).mean() < 0.45
     radius = np.mean(
         [
             math.hypot(*(geo.centres_enu_m[n][:2] - gps_offset[:2]))
