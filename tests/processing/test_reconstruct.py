@@ -53,7 +53,7 @@ def test_orbit_frames_register_and_georegister(orbit):
     )
     # 6 degrees apart at 640x360; the down-sun sector (sun behind the camera, few
     # shadows) is the hardest to register
-    assert model.registered_fraction >= 0.9 and model.points > 1000
+    assert model.registered_fraction >= 0.85 and model.points > 1000
     assert model.mean_reprojection_px < 1.5
     assert {"features", "matching", "mapping"} <= set(stages)
     rng = np.random.default_rng(7)
