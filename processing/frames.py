@@ -63,22 +63,22 @@ def select(
             f"{video}: {info.duration_s:.1f} s of video, but the log has "
             f"{stop - start:.1f} s of recording: not this flight's video?"
         )
+    # the log at every frame's instant, once: heading unwrapped round the orbit
+    times = start + offset_s + np.arange(info.frames) / info.fps
+    yaw = track.at(times)["yaw"]
+    seen = np.isfinite(yaw)
+    turned = np.full(info.frames, np.nan)
+    if seen.any():
+        unwrapped = np.degrees(np.unwrap(np.radians(yaw[seen])))
+        turned[seen] = unwrapped - unwrapped[0]
     best: dict[int, tuple[float, int, float, np.ndarray]] = {}
-    yaw0 = None
-    for k, tv, img in frames(video):
-        t = start + offset_s + tv
-        at = track.at(t)
-        if not np.isfinite(at["yaw"][0]):
+    for k, _, img in frames(video):
+        if k >= info.frames or not np.isfinite(turned[k]):
             continue
-        yaw = float(at["yaw"][0])
-        if yaw0 is None:
-            yaw0, last = yaw, yaw
-        else:
-            last = last + ((yaw - last + 180) % 360 - 180)  # unwrap along the orbit
         luma, clipped = exposure(img)
         if not (LUMA_RANGE[0] < luma < LUMA_RANGE[1]) or clipped > MAX_CLIPPED:
             continue
-        b = int(np.floor((last - yaw0) / spacing_deg))
+        b = int(np.floor(turned[k] / spacing_deg))
         s = sharpness(img)
         if b not in best or s > best[b][0]:
             best[b] = (s, k, luma, img)
@@ -96,30 +96,31 @@ def _write(video, track, out_dir, t0, fps, best) -> list[KeyFrame]:
 
     img_dir = out_dir / "frames"
     img_dir.mkdir(parents=True, exist_ok=True)
+    chosen = [best[b] for b in sorted(best)]
+    t = t0 + np.array([k for _, k, _, _ in chosen]) / fps
+    at = track.at(t)  # the log at every key frame's instant, once
     keys = []
-    for b in sorted(best):
-        s, k, luma, img = best[b]
+    for i, (s, k, luma, img) in enumerate(chosen):
         name = f"{k:06d}.jpg"
         with atomic_path(img_dir / name) as tmp:
             if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_JPEG_QUALITY, 95]):
                 raise VideoError(f"{img_dir / name}: could not be written")
-        t = t0 + k / fps
-        at = {c: float(v[0]) for c, v in track.at(t).items()}
+        pose = {c: float(v[i]) for c, v in at.items()}
         keys.append(
             KeyFrame(
                 k,
                 name,
                 k / fps,
-                t,
-                at["lat"],
-                at["lon"],
-                at["alt_amsl"],
-                at["alt_rel"],
-                at["roll"],
-                at["pitch"],
-                at["yaw"],
-                at["gimbal_pitch"],
-                at["gimbal_yaw"],
+                float(t[i]),
+                pose["lat"],
+                pose["lon"],
+                pose["alt_amsl"],
+                pose["alt_rel"],
+                pose["roll"],
+                pose["pitch"],
+                pose["yaw"],
+                pose["gimbal_pitch"],
+                pose["gimbal_yaw"],
                 s,
                 luma,
             )
