@@ -19,7 +19,7 @@ import json
 import math
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mission.adapter import Telemetry, Vehicle, VehicleRefused
@@ -211,8 +211,6 @@ class Survey:
                 f"preflight: the vehicle is {d:.0f} m from the plot "
                 f"(at most {MAX_LAUNCH_DISTANCE_M:.0f} m)"
             )
-        from dataclasses import replace
-
         plan = plan_orbit(
             self.plot,
             self.cam,

@@ -11,24 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mission.flightlog import COLUMNS
 from processing.errors import FlightLogError
 
-NUMERIC = (
-    "time_boot_ms",
-    "lat",
-    "lon",
-    "alt_amsl",
-    "alt_rel",
-    "roll",
-    "pitch",
-    "yaw",
-    "gimbal_pitch",
-    "gimbal_yaw",
-    "vn",
-    "ve",
-    "vd",
-    "battery_pct",
-)
+# the format is the one `survey plot` writes (mission.flightlog): its number columns
+NUMERIC = tuple(c for c in COLUMNS if c not in ("time_utc", "flight_mode", "event"))
 REQUIRED = ("time_boot_ms", "lat", "lon", "alt_amsl", "alt_rel", "yaw", "event")
 MIN_RATE_HZ = 5.0
 

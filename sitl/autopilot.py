@@ -318,9 +318,7 @@ class Autopilot(GroundMessages):
 
     def _arm(self) -> list:
         est = self.estimate
-        self.state = replace(
-            self.state, armed=True, energy_used_wh=self.state.energy_used_wh
-        )
+        self.state = replace(self.state, armed=True)
         self.t.armed_s, self.t.flown, self.t.landed_s = self.state.time_s, False, None
         if self.first_armed_s is None:
             self.first_armed_s = self.state.time_s

@@ -34,6 +34,18 @@ def field_dir(tmp_path_factory, cloud1_small):
 # --- the simulated vehicle over a real UDP link ---------------------------------------
 
 
+def wait_file(path, timeout_s: float = 90.0):
+    """Wait for a file another process finishes (a video the camera finalizes)."""
+    import time
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if path.exists():
+            return path
+        time.sleep(0.2)
+    raise AssertionError(f"{path} never appeared")
+
+
 def free_udp_port() -> int:
     import socket
 

@@ -15,7 +15,7 @@ import pytest
 from mission.flightlog import read_log
 from mission.orbit import LocalFrame
 from mission.plot import read_plot
-from tests.conftest import free_udp_port
+from tests.conftest import free_udp_port, wait_file
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "flightplans" / "example_plot.geojson"
 
@@ -260,10 +260,7 @@ def test_survey_with_the_camera_leaves_video_and_truth_on_the_card(
     code, out = finish(survey(v, tmp_path / "survey"))
     assert code == 0, out
     assert "camera: the vehicle's own (SimCam 1" in out
-    video = sd / "DCIM" / "100MEDIA" / "VID_0001.MP4"
-    t0 = time.monotonic()
-    while not video.exists() and time.monotonic() - t0 < 120:
-        time.sleep(0.2)
+    video = wait_file(sd / "DCIM" / "100MEDIA" / "VID_0001.MP4", 120)
     rows = read_log(tmp_path / "survey" / "flight.csv")
     t_ms = np.array([int(r["time_boot_ms"]) for r in rows])
     start = next(int(r["time_boot_ms"]) for r in rows if "video_start" in r["event"])

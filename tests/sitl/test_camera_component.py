@@ -4,7 +4,6 @@ points, when it takes frames (its own clock), and the file it finalizes."""
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +13,7 @@ from mission.plot import read_plot
 from sitl.autopilot import Autopilot, VehicleConfig
 from sitl.camera_component import CameraComponent, CameraConfig
 from sitl.world import World
+from tests.conftest import wait_file
 from tests.sitl.test_autopilot import Gcs
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "flightplans" / "example_plot.geojson"
@@ -69,10 +69,7 @@ def test_camera_answers_records_on_its_own_clock_and_finalizes(tmp_path):
         assert (
             ask(mav.MAV_CMD_IMAGE_START_CAPTURE)[0].result == mav.MAV_RESULT_UNSUPPORTED
         )
-        video = tmp_path / "DCIM" / "100MEDIA" / "VID_0001.MP4"
-        t = time.monotonic()
-        while not video.exists() and time.monotonic() - t < 60:
-            time.sleep(0.1)
-        assert video.exists() and not list(video.parent.glob(".*"))  # no partial file
+        video = wait_file(tmp_path / "DCIM" / "100MEDIA" / "VID_0001.MP4", 60)
+        assert not list(video.parent.glob(".*"))  # no partial file
     finally:
         cam.close()

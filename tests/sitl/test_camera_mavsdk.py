@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import csv
-import time
 from pathlib import Path
 
 import cv2
@@ -14,6 +13,7 @@ from mavsdk.asyncio.plugins.camera import CameraAsync
 from mavsdk.asyncio.plugins.gimbal import GimbalAsync
 from mavsdk.plugins.gimbal import ControlMode, GimbalMode, SendMode
 
+from tests.conftest import wait_file
 from tests.mavsdk_client import Ground
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "flightplans" / "example_plot.geojson"
@@ -26,15 +26,6 @@ async def first(agen, pred, timeout_s):
                 return x
 
     return await asyncio.wait_for(run(), timeout_s)
-
-
-def wait_file(path: Path, timeout_s: float = 90.0) -> Path:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        if path.exists():
-            return path
-        time.sleep(0.2)
-    raise AssertionError(f"{path} never appeared")
 
 
 def test_camera_and_gimbal_in_mavsdk_and_the_video_on_the_card(sitl_vehicle, tmp_path):
