@@ -179,9 +179,6 @@ class GroundMessages:
                 return UNSUPPORTED, []
             if mode is FlightMode.MISSION and not self.store.mission:
                 return mav.MAV_RESULT_FAILED, []
-            if mode is FlightMode.GUIDED:
-                self.nav.set_mode(FlightMode.GUIDED, est)
-                return A, [self.encode(0)]
             return self._set_mode(mode, None, est)
         if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM and p[0] >= 0.5:
             if self.nav.mode is FlightMode.MISSION:

@@ -46,7 +46,7 @@ class Simulator:
     def _receive(self) -> None:
         wall = time.monotonic()
         for m in self.link.receive():
-            if DEBUG and m.get_type() in ("COMMAND_LONG", "COMMAND_INT"):  # noqa: SIM102
+            if DEBUG and m.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
                 self._say(
                     f"<- {m.get_type()} {m.command} to {m.target_component} p1={m.param1}"
                 )
