@@ -34,6 +34,7 @@ class Scores:
     # of its flags fall on a double (None when the map carries no flags)
     doubles_flagged_recall: float | None = None
     doubles_flagged_precision: float | None = None
+    common_offset_m: tuple[float, float] | None = None  # removed before scoring
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -139,6 +140,38 @@ def evaluate(
         doubles_flagged_recall=dbl_recall,
         doubles_flagged_precision=dbl_precision,
     )
+
+
+def common_offset(
+    det_xy: np.ndarray, truth_xy: np.ndarray, gate: float, search: float
+) -> np.ndarray:
+    """The shift (x, y) that best lays the detections on the truth: a map made from
+    GPS-georegistered imagery carries the GPS's common error. Chosen by the most
+    detections within half the gate over a grid of shifts up to ``search``, then
+    refined by the mean of the matched pairs."""
+    from scipy.spatial import cKDTree
+
+    if len(det_xy) == 0:
+        return np.zeros(2)
+    tree = cKDTree(truth_xy)
+    step = gate / 4
+    grid = np.arange(-search, search + 1e-9, step)
+    best, best_n = np.zeros(2), -1.0
+    for dx in grid:
+        for dy in grid:
+            if dx * dx + dy * dy > search * search:
+                continue
+            d, _ = tree.query(det_xy - (dx, dy), distance_upper_bound=gate / 2)
+            n = float(np.sum(np.isfinite(d))) - 1e-3 * float(np.hypot(dx, dy))
+            if n > best_n:
+                best, best_n = np.array([dx, dy]), n
+    for _ in range(3):
+        d, j = tree.query(det_xy - best, distance_upper_bound=gate / 2)
+        ok = np.isfinite(d)
+        if not ok.any():
+            break
+        best = (det_xy[ok] - truth_xy[j[ok]]).mean(axis=0)
+    return best
 
 
 def score_map(

@@ -6,6 +6,7 @@ the vehicle and gimbal at any instant, and the windows in which video was record
 from __future__ import annotations
 
 import csv
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,6 +89,7 @@ def read_flight_log(path: str | Path) -> FlightTrack:
                         f"{path}: row {i + 2}: {c} is not a number: {v!r}"
                     ) from None
         values[c] = col
+    values["utc_s"] = np.array([_utc_s(r.get("time_utc")) for r in rows])
     t = values.pop("time_boot_ms") / 1000.0
     if not np.isfinite(t).all():
         raise FlightLogError(f"{path}: rows without time_boot_ms")
@@ -109,7 +111,82 @@ def read_flight_log(path: str | Path) -> FlightTrack:
     return FlightTrack(path, t, values, events)
 
 
+def _utc_s(text: str | None) -> float:
+    """ISO 8601 UTC to seconds since the epoch; NaN where absent or unreadable."""
+    from datetime import datetime, timezone
+
+    if not text:
+        return float("nan")
+    try:
+        d = datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
+    except ValueError:
+        return float("nan")
+    if d.tzinfo is None:
+        d = d.replace(tzinfo=timezone.utc)
+    return d.timestamp()
+
+
 def covers(track: FlightTrack, start_s: float, duration_s: float) -> bool:
     return (
         track.time_s[0] <= start_s and start_s + duration_s <= track.time_s[-1] + 1e-6
     )
+
+
+_SRT_FIELD = re.compile(r"([a-z_]+)\s*:\s*(-?[0-9.]+)", re.I)
+_SRT_TIME = re.compile(r"(\d\d):(\d\d):(\d\d)[,.](\d{3})\s*-->")
+
+
+def read_dji_srt(path: str | Path) -> FlightTrack:
+    """A DJI subtitle track (``.SRT`` beside the video: one cue per frame with
+    ``[latitude: ..] [longitude: ..] [rel_alt: .. abs_alt: ..]`` and, on some models,
+    ``gb_yaw``/``gb_pitch``) as a FlightTrack whose clock is the video's own: the
+    recording starts at 0. Without a gimbal yaw the heading is the bearing to the
+    centre of the circle the positions fit (the orbit's nose-in heading)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FlightLogError(f"{path}: no such file")
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as e:
+        raise FlightLogError(f"{path}: cannot be read ({e})") from None
+    rows = []
+    for cue in re.split(r"\n\s*\n", text.replace("\r", "")):
+        m = _SRT_TIME.search(cue)
+        if not m:
+            continue
+        h, mi, s, ms = (int(g) for g in m.groups())
+        f = {k.lower(): float(v) for k, v in _SRT_FIELD.findall(cue[m.end() :])}
+        if "latitude" in f and "longitude" in f:
+            rows.append((h * 3600 + mi * 60 + s + ms / 1000.0, f))
+    if len(rows) < 2:
+        raise FlightLogError(
+            f"{path}: no DJI telemetry cues (latitude/longitude per frame)"
+        )
+    t = np.array([r[0] for r in rows])
+    col = lambda k: np.array([r[1].get(k, np.nan) for r in rows])  # noqa: E731
+    lat, lon = col("latitude"), col("longitude")
+    values = {c: np.full(len(t), np.nan) for c in NUMERIC if c != "time_boot_ms"}
+    values.update(
+        lat=lat,
+        lon=lon,
+        alt_rel=col("rel_alt"),
+        alt_amsl=col("abs_alt"),
+        gimbal_pitch=col("gb_pitch"),
+        gimbal_yaw=col("gb_yaw"),
+        utc_s=np.full(len(t), np.nan),
+    )
+    yaw = values["gimbal_yaw"]
+    if not np.isfinite(yaw).all():
+        yaw = _nose_in_heading(lat, lon)
+    values["yaw"] = yaw % 360.0
+    events = ((float(t[0]), "video_start"), (float(t[-1]), "video_stop"))
+    return FlightTrack(path, t, values, events)
+
+
+def _nose_in_heading(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+    """Degrees from north towards the centre of the circle fitted to the track."""
+    e = (lon - lon.mean()) * 111_320.0 * np.cos(np.radians(lat.mean()))
+    n = (lat - lat.mean()) * 110_540.0
+    a = np.column_stack([2 * e, 2 * n, np.ones_like(e)])
+    (ce, cn, _), *_ = np.linalg.lstsq(a, e * e + n * n, rcond=None)
+    return np.degrees(np.arctan2(ce - e, cn - n))

@@ -32,6 +32,7 @@ class KeyFrame:
     image: str  # file name in frames/
     video_time_s: float
     vehicle_time_s: float
+    time_utc: str
     lat: float
     lon: float
     alt_amsl: float
@@ -97,34 +98,67 @@ def _write(video, track, out_dir, t0, fps, best) -> list[KeyFrame]:
     img_dir = out_dir / "frames"
     img_dir.mkdir(parents=True, exist_ok=True)
     chosen = [best[b] for b in sorted(best)]
-    t = t0 + np.array([k for _, k, _, _ in chosen]) / fps
-    at = track.at(t)  # the log at every key frame's instant, once
-    keys = []
-    for i, (s, k, luma, img) in enumerate(chosen):
+    for _, k, _, img in chosen:
         name = f"{k:06d}.jpg"
         with atomic_path(img_dir / name) as tmp:
             if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_JPEG_QUALITY, 95]):
                 raise VideoError(f"{img_dir / name}: could not be written")
+    keys = place(
+        track,
+        [(k, f"{k:06d}.jpg", k / fps, s, luma) for s, k, luma, _ in chosen],
+        t0,
+    )
+    write_table(out_dir / "frames.csv", keys)
+    return keys
+
+
+def place(track: FlightTrack, frames_: list[tuple], t0_s: float) -> list[KeyFrame]:
+    """Key frames (index, image, video_time_s, sharpness, luma) at vehicle time
+    ``t0_s`` + video time, with the log interpolated there (once for all)."""
+    t = t0_s + np.array([f[2] for f in frames_], float)
+    at = track.at(t)
+    keys = []
+    for i, (k, name, vt, s, luma) in enumerate(frames_):
         pose = {c: float(v[i]) for c, v in at.items()}
         keys.append(
             KeyFrame(
-                k,
+                int(k),
                 name,
-                k / fps,
+                float(vt),
                 float(t[i]),
-                pose["lat"],
-                pose["lon"],
-                pose["alt_amsl"],
-                pose["alt_rel"],
-                pose["roll"],
-                pose["pitch"],
-                pose["yaw"],
-                pose["gimbal_pitch"],
-                pose["gimbal_yaw"],
-                s,
-                luma,
+                _iso(pose.get("utc_s", float("nan"))),
+                *(
+                    pose[c]
+                    for c in (
+                        "lat",
+                        "lon",
+                        "alt_amsl",
+                        "alt_rel",
+                        "roll",
+                        "pitch",
+                        "yaw",
+                        "gimbal_pitch",
+                        "gimbal_yaw",
+                    )
+                ),
+                float(s),
+                float(luma),
             )
         )
+    return keys
+
+
+def _iso(utc_s: float) -> str:
+    from datetime import datetime, timezone
+
+    if not np.isfinite(utc_s):
+        return ""
+    d = datetime.fromtimestamp(utc_s, tz=timezone.utc)
+    return d.strftime("%Y-%m-%dT%H:%M:%S.") + f"{d.microsecond // 1000:03d}Z"
+
+
+def write_table(path: Path, keys: list[KeyFrame]) -> Path:
+    """frames.csv (DESIGN.md): one row per key frame."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(asdict(keys[0])), lineterminator="\n")
     w.writeheader()
@@ -141,5 +175,4 @@ def _write(video, track, out_dir, t0, fps, best) -> list[KeyFrame]:
                 for c, v in asdict(kf).items()
             }
         )
-    write_text(out_dir / "frames.csv", buf.getvalue())
-    return keys
+    return write_text(path, buf.getvalue())

@@ -19,11 +19,12 @@ from processing.cloud import GeoReference
 from processing.cloud_io import read_cloud
 from processing.errors import LocateError
 from processing.localization.config import LocateConfig
+from processing.localization.density_method import locate as locate_density
 from processing.localization.voting_method import locate as locate_voting
 from processing.plants import PlantMap
 
 log = logging.getLogger("processing")
-METHODS = {"voting": locate_voting}
+METHODS = {"voting": locate_voting, "density": locate_density}
 
 
 def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:

@@ -73,6 +73,9 @@ def _work(
     loop: int,
     out: mp.Queue,
 ) -> None:
+    import os
+
+    os.environ.setdefault("GLOG_minloglevel", "2")  # COLMAP's log: warnings and up
     import pycolmap
 
     work = Path(work_dir)
