@@ -165,10 +165,18 @@ def cmd_evaluate(args) -> int:
         raise UserError(f"--gate must be positive, got {gate_m}")
     import numpy as np
 
+    from processing.evaluate import common_offset
+
+    det_xy = np.column_stack([det["x"], det["y"]])
+    tru_xy = np.column_stack([tru["x"], tru["y"]])
+    offset = None
+    if args.remove_offset:
+        offset = common_offset(det_xy, tru_xy, gate_m * upm, args.remove_offset * upm)
+        det_xy = det_xy - offset
     sc = evaluate(
-        np.column_stack([det["x"], det["y"]]),
+        det_xy,
         det.get("height_m"),
-        np.column_stack([tru["x"], tru["y"]]),
+        tru_xy,
         tru.get("height_m"),
         tru["plant_id"].astype(int),
         tru["double_of"].astype(int),
@@ -178,6 +186,12 @@ def cmd_evaluate(args) -> int:
         if flagged_ids is None or "plant_id" not in det
         else np.isin(det["plant_id"].astype(int), list(flagged_ids)),
     )
+    if offset is not None:
+        from dataclasses import replace
+
+        sc = replace(
+            sc, common_offset_m=tuple(round(float(v) / upm, 4) for v in offset)
+        )
     if args.json:
         print(json.dumps(sc.as_dict(), indent=2))
     else:
@@ -240,6 +254,16 @@ def _print_scores(sc) -> None:
             f"{sc.mean_offset_cm[0]:.2f}, {sc.mean_offset_cm[1]:.2f} cm",
         ),
         ("match gate", f"{sc.gate_cm:.1f} cm"),
+        *(
+            []
+            if sc.common_offset_m is None
+            else [
+                (
+                    "common offset removed",
+                    f"{sc.common_offset_m[0]:+.3f}, {sc.common_offset_m[1]:+.3f} m",
+                )
+            ]
+        ),
         (
             "doubles flagged (recall / precision)",
             "n/a"
@@ -282,7 +306,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="upper end of the crop's stalk diameter (default 0.045)",
     )
-    lo.add_argument("--method", default="voting", help="voting (the drone paper's)")
+    lo.add_argument(
+        "--method",
+        default="voting",
+        choices=["voting", "density"],
+        help="voting (the drone paper's cylinder votes) or density (the ToF paper's "
+        "density maxima)",
+    )
     lo.add_argument(
         "--preset",
         default="maize",
@@ -322,11 +352,23 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="cloud units per metre (default: from summary.json)",
     )
+    ev.add_argument(
+        "--remove-offset",
+        nargs="?",
+        type=float,
+        const=1.5,
+        default=None,
+        metavar="M",
+        help="first remove the map's common offset (a GPS error), searched up to M "
+        "metres (default 1.5)",
+    )
     ev.add_argument("--json", action="store_true")
 
     from mission.cli_flight import add_parsers
+    from mission.cli_process import add_parser as add_process
 
     add_parsers(sub)
+    add_process(sub)
     sub.add_parser(
         "sitl",
         help="the simulator (python -m sitl): the vehicle; `sitl field`: simulated fields",
@@ -360,6 +402,10 @@ def main(argv: list[str] | None = None) -> int:
 
             cmd = cli_flight.cmd_plan if args.command == "plan" else cli_flight.cmd_plot
             return cmd(args, UserError)
+        if args.command == "process":
+            from mission import cli_process
+
+            return cli_process.cmd_process(args, UserError)
         return cmd_sitl(args, rest)
     except (UserError, ProcessingError, PlotError) as exc:
         print(f"survey: error: {exc}", file=sys.stderr)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import time
 from pathlib import Path
 
 from mission.camera import CAMERAS, VEHICLES
@@ -31,6 +32,22 @@ def add_parsers(sub) -> None:
     )
     fl.add_argument("-o", "--out", required=True, metavar="SURVEY_DIR")
     fl.add_argument("--connect-timeout", type=float, default=30.0, metavar="S")
+    fl.add_argument(
+        "--process",
+        action="store_true",
+        help="after landing, process the video into the plant map (needs --sd-card)",
+    )
+    fl.add_argument(
+        "--sd-card",
+        metavar="DIR",
+        help="where the drone's video is (DCIM/...): the simulator's --sd-card, or "
+        "the card mounted after landing",
+    )
+    fl.add_argument(
+        "--quick",
+        action="store_true",
+        help="with --process: only the quick verdict on the video",
+    )
     _orbit_options(fl)
 
 
@@ -149,6 +166,11 @@ def cmd_plot(args, user_error) -> int:
     from mission.survey import FlightOptions, Survey
 
     plot, cam, veh, st = _plot_and_models(args, user_error)
+    if args.process and not args.sd_card:
+        raise user_error("--process needs --sd-card DIR (where the video is written)")
+    if args.sd_card and not Path(args.sd_card).is_dir():
+        raise user_error(f"--sd-card {args.sd_card}: no such directory")
+    started = time.time()
     try:
         check_url(args.connect)
         plan_orbit(plot, cam, veh, st)  # a plot that cannot be flown: say so now
@@ -168,4 +190,41 @@ def cmd_plot(args, user_error) -> int:
     log = Path(args.out) / "flight.csv"
     if log.exists():
         disp.say(f"flight log: {log} ({survey.log.rows} samples)")
-    return code
+    if code != 0 or not args.process:
+        return code
+    video = newest_video(Path(args.sd_card), started)
+    if video is None:
+        raise user_error(
+            f"--sd-card {args.sd_card}: no video recorded during this flight under DCIM/"
+        )
+    from mission import cli_process
+
+    print(f"processing {video}")
+    return cli_process.run(
+        video,
+        log,
+        Path(args.out) / "plot.geojson",
+        Path(args.out),
+        None,
+        args.quick,
+        "density",
+        3.0,
+        user_error,
+    )
+
+
+def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 30.0):
+    """The newest finished video (MP4/MOV) under DCIM/ written since the flight
+    started; waits a little for the camera to finish writing it."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        vids = [
+            p
+            for p in (sd_card / "DCIM").rglob("*")
+            if p.suffix.lower() in (".mp4", ".mov")
+            and not p.name.startswith(".")
+            and p.stat().st_mtime >= since_epoch_s - 1
+        ]
+        if vids or time.monotonic() > deadline:
+            return max(vids, key=lambda p: p.stat().st_mtime) if vids else None
+        time.sleep(0.5)

@@ -19,7 +19,7 @@ import json
 import math
 import signal
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from mission.adapter import Telemetry, Vehicle, VehicleRefused
@@ -237,6 +237,9 @@ class Survey:
         write_plan(self.out / "flight.plan", plan)
         text = json.dumps(plot_geojson(self.plot), indent=2) + "\n"
         write_text_atomic(self.out / "plot.geojson", text)
+        # the camera that films it, for processing the video later
+        cam = json.dumps(asdict(self.cam), indent=2) + "\n"
+        write_text_atomic(self.out / "camera.json", cam)
 
     async def _prepare(self, plan: OrbitPlan, items) -> None:
         v = self.v

@@ -1,0 +1,94 @@
+"""The whole product on the simulator: `survey plot --process` flies the orbit over
+a simulated early-season plot through MAVSDK, the simulated camera films it onto the
+SD card, the video becomes the plant map, and `survey evaluate` scores the map
+against the SD card's truth after removing the GPS's common offset.
+
+What it prints is what the README reports; what it asserts is the floor measured
+here (the issue's targets, where not yet met, are in the README's known limits)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
+
+
+@pytest.mark.slow
+def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
+    sd = tmp_path / "sd"
+    v = sitl_vehicle(
+        "--plot",
+        str(PLOT),
+        "--sd-card",
+        str(sd),
+        "--frame-size",
+        "960x540",
+        "--fps",
+        "10",
+    )
+    out = tmp_path / "survey"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "plot",
+            str(PLOT),
+            "--connect",
+            v.url,
+            "--process",
+            "--sd-card",
+            str(sd),
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=1500,
+    )
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())["survey"]
+    print(
+        json.dumps(
+            {
+                k: s[k]
+                for k in (
+                    "key_frames",
+                    "registered",
+                    "georegistration",
+                    "scale_check",
+                    "timings_s",
+                )
+            },
+            indent=1,
+        )
+    )
+    assert s["registered_fraction"] >= 0.95
+    e = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "evaluate",
+            str(out / "plants.geojson"),
+            "--truth",
+            str(sd / "truth" / "truth.geojson"),
+            "--remove-offset",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert e.returncode == 0, e.stderr
+    sc = json.loads(e.stdout)
+    print(json.dumps(sc, indent=1))
+    assert sum(v * v for v in sc["common_offset_m"]) ** 0.5 <= 1.5
+    assert sc["found"] >= 0.5 and sc["precision"] >= 0.7
+    assert sc["stem_error_mean_cm"] <= 5.0
