@@ -77,6 +77,9 @@ class Telemetry:
     home: tuple[float, float, float] | None = None
     utc_offset_ms: float | None = None  # unix ms minus time_boot_ms (SYSTEM_TIME)
     mission_current: int = -1
+    # vehicle time (ms since boot) at which the camera's current recording began:
+    # its CAMERA_CAPTURE_STATUS time stamp less the recording time it reports
+    camera_start_ms: int | None = None
     mission_total: int = 0
     texts: list[str] = field(default_factory=list)
 
@@ -183,6 +186,7 @@ class Vehicle:
             self._texts(),
             self._progress(),
             self._system_time(),
+            self._camera_status(),
         ]
         self._tasks += [asyncio.create_task(c) for c in subs]
 
@@ -206,6 +210,21 @@ class Vehicle:
                 math.degrees(f["pitch"]),
             )
             self.t.yaw = math.degrees(f["yaw"]) % 360.0
+
+    async def _camera_status(self):
+        async for m in self.direct.subscribe_message("CAMERA_CAPTURE_STATUS"):
+            f = json.loads(m.fields_json)
+            rec = int(f.get("recording_time_ms", 0))
+            if f.get("video_status") == 1 and rec > 0:
+                start = int(f["time_boot_ms"]) - rec
+                # the camera's clock is the vehicle's when they agree within a few
+                # seconds; otherwise the start is reckoned from the last sample
+                if (
+                    self.t.time_boot_ms
+                    and abs(int(f["time_boot_ms"]) - self.t.time_boot_ms) > 5000
+                ):
+                    start = self.t.time_boot_ms - rec
+                self.t.camera_start_ms = start
 
     async def _system_time(self):
         async for m in self.direct.subscribe_message("SYSTEM_TIME"):

@@ -213,18 +213,23 @@ def cmd_plot(args, user_error) -> int:
     )
 
 
-def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 30.0):
+def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 600.0):
     """The newest finished video (MP4/MOV) under DCIM/ written since the flight
-    started; waits a little for the camera to finish writing it."""
-    deadline = time.monotonic() + wait_s
+    started. While the camera is still writing one (a hidden ``.NAME.part`` file
+    beside it) this waits for it, up to ``wait_s``."""
+    t0 = time.monotonic()
+    deadline = t0 + wait_s
     while True:
+        files = [p for p in (sd_card / "DCIM").rglob("*") if p.is_file()]
         vids = [
             p
-            for p in (sd_card / "DCIM").rglob("*")
+            for p in files
             if p.suffix.lower() in (".mp4", ".mov")
             and not p.name.startswith(".")
             and p.stat().st_mtime >= since_epoch_s - 1
         ]
-        if vids or time.monotonic() > deadline:
+        writing = any(p.name.startswith(".") and ".part" in p.name for p in files)
+        idle = not vids and not writing and time.monotonic() - t0 > 30.0
+        if (vids and not writing) or idle or time.monotonic() > deadline:
             return max(vids, key=lambda p: p.stat().st_mtime) if vids else None
         time.sleep(0.5)

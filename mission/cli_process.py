@@ -103,7 +103,7 @@ def cmd_process(args, user_error) -> int:
                 "drone's .SRT beside the video)"
             )
     plot_path = Path(args.plot) if args.plot else log_path.parent / "plot.geojson"
-    if not args.plot and not plot_path.is_file():
+    if not args.plot and not plot_path.is_file() and not args.quick:
         raise user_error(
             f"give --plot PLOT.geojson (no plot.geojson beside {log_path})"
         )
@@ -132,7 +132,7 @@ def run(
         raise user_error(f"{log_path}: no such file")
     if not 0.5 <= spacing_deg <= 30:
         raise user_error("--key-frame-deg must be within 0.5..30")
-    plot = read_plot(plot_path)
+    plot = None if quick else read_plot(plot_path)
     cam, lens = _lens(camera_name, log_path, user_error)
     with _progress() as progress:
         if quick:

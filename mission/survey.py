@@ -101,6 +101,7 @@ class Survey:
         self.log: FlightLog | None = None
         self.v: Vehicle | None = None
         self.w: Watch | None = None
+        self._camera_start: int | None = None
 
     async def run(self) -> int:
         self.v = await Vehicle.connect(self.opts.url, self.opts.connect_timeout_s)
@@ -175,6 +176,13 @@ class Survey:
         if self.w is not None and self.w.items:
             self._progress(self.w, t)
             self._mode(self.w, t)
+        if t.camera_start_ms is not None and (
+            self._camera_start is None
+            or abs(t.camera_start_ms - self._camera_start) > 2
+        ):
+            # when the recording really began, by the camera's own account
+            self._camera_start = t.camera_start_ms
+            self.log.event(f"camera_start_ms={t.camera_start_ms}")
         self.log.sample(t)
 
     def _on_signal(self) -> None:

@@ -55,10 +55,19 @@ class FlightTrack:
             raise FlightLogError(
                 f"{self.path}: no video_start event: no video was recorded"
             )
+        # the camera's own account of when each recording began, where it gave one
+        cam = [
+            (t, int(e.split("=", 1)[1]) / 1000.0)
+            for t, e in self.events
+            if e.startswith("camera_start_ms=")
+        ]
         wins = []
-        for s in starts:
+        for k, s in enumerate(starts):
             after = [x for x in stops if x > s]
-            wins.append((s, after[0] if after else float(self.time_s[-1])))
+            stop = after[0] if after else float(self.time_s[-1])
+            nxt = starts[k + 1] if k + 1 < len(starts) else float("inf")
+            said = [c for t, c in cam if s <= t < nxt and s - 5.0 <= c <= stop]
+            wins.append((float(np.median(said)) if said else s, stop))
         return wins
 
 

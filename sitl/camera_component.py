@@ -359,8 +359,13 @@ class CameraComponent:
                 0,
             )
         if mid == mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS:
+            # counted from when the sensor really started (the start latency after
+            # the command), as a camera's own recording clock does
+            began = self.rec_start_s + self.cfg.start_latency_s
             rec_ms = (
-                int((self.ap.time_s - self.rec_start_s) * 1000) if self.recording else 0
+                max(int(round((self.ap.time_s - began) * 1000)), 0)
+                if self.recording
+                else 0
             )
             return mav.MAVLink_camera_capture_status_message(
                 t, 0, 1 if self.recording else 0, 0.0, rec_ms, 65536.0, 0, 0

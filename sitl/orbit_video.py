@@ -37,8 +37,10 @@ class OrbitVideo:
     fps: float = 10.0
     seconds: float = 12.0  # one lap
     latency_s: float = 0.2  # the camera starts this late after video_start
+    camera_reports: bool = True  # the log has the camera's own start (capture status)
     gps_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gps_noise_m: float = 0.0
+    gps_noise_m: float = 0.0  # the wander about the offset (as sitl.sensors.Gps)
+    gps_walk_s: float = 60.0
     home_alt_amsl_m: float = 240.0
     seed: int = 0
 
@@ -113,10 +115,11 @@ def make(
     buf = io.StringIO()
     wr = csv.writer(buf, lineterminator="\n")
     wr.writerow(COLUMNS)
-    walk = np.zeros(3)
+    a = math.exp(-0.1 / o.gps_walk_s)
+    walk = rng.normal(0, o.gps_noise_m, 3)
     for tb in np.arange(boot0, t_end + 1e-9, 0.1):
         e, nn, yaw = state(tb - t_video)
-        walk = 0.98 * walk + rng.normal(0, o.gps_noise_m * 0.2, 3)
+        walk = a * walk + o.gps_noise_m * math.sqrt(1 - a * a) * rng.normal(size=3)
         pe, pn, pu = np.array([e, nn, o.alt_m]) + np.array(o.gps_offset_m) + walk
         lat, lon = frame.to_geo(pe, pn)
         event = ""
@@ -124,6 +127,9 @@ def make(
             event = "video_start"
         elif abs(tb - (t_video + o.seconds)) < 0.05:
             event = "video_stop"
+        elif o.camera_reports and t_video < tb < t_video + o.seconds:
+            if abs((tb - t_video) - round(tb - t_video)) < 0.05:  # once a second
+                event = f"camera_start_ms={int(round((t_video + o.latency_s) * 1000))}"
         ts = utc0 + timedelta(seconds=float(tb))
         wr.writerow(
             [

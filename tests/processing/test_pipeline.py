@@ -24,6 +24,7 @@ from sitl.orbit_video import OrbitVideo, make
 ROOT = Path(__file__).resolve().parents[2]
 PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
 OFFSET = (0.6, -0.4, 0.2)  # the GPS's common error, metres east, north, up
+# (no wander about it here: what a wandering GPS costs is the end-to-end test's)
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,9 @@ def survey(tmp_path_factory):
         read_plot(PLOT),
         d,
         OrbitVideo(
-            frame_size=(960, 540), seconds=12.0, gps_offset_m=OFFSET, gps_noise_m=0.3
+            frame_size=(960, 540),
+            seconds=12.0,
+            gps_offset_m=OFFSET,
         ),
     )
 
@@ -116,7 +119,7 @@ def test_the_map_scores_against_the_truth(processed, survey, capsys):
     assert rc == 0
     # the GPS offset of the log comes back as the map's common offset
     off = np.array(sc["common_offset_m"])
-    assert np.linalg.norm(off - np.array(OFFSET[:2])) < 0.5
+    assert np.linalg.norm(off - np.array(OFFSET[:2])) < 0.1
     assert sc["found"] >= 0.5 and sc["precision"] >= 0.5
 
 
