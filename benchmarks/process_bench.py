@@ -120,7 +120,7 @@ def main() -> None:
         f"survey: {s['key_frames']} key frames at {w}x{h} (rendered in {t_render:.0f} s)"
     )
     print(f"{'stage':<14}{'ours s':>10}")
-    for k, v in s["timings_s"].items():
+    for k, v in s["this_run_s"].items():
         print(f"{k:<14}{v:>10.1f}")
     print(f"{'total':<14}{total:>10.1f}   ({total / 60:.1f} min; target 10 min)")
     print(
@@ -143,7 +143,7 @@ def main() -> None:
     )
     print(
         "COLMAP CLI dense (patch_match_stereo): needs CUDA, not run; ours (CPU "
-        f"stereo + fusion): {s['timings_s'].get('dense', 0):.0f} s"
+        f"stereo + fusion): {s['this_run_s'].get('dense', 0):.0f} s"
     )
     if not a.keep:
         shutil.rmtree(work, ignore_errors=True)

@@ -168,8 +168,6 @@ def cmd_plot(args, user_error) -> int:
     plot, cam, veh, st = _plot_and_models(args, user_error)
     if args.process and not args.sd_card:
         raise user_error("--process needs --sd-card DIR (where the video is written)")
-    if args.sd_card and not Path(args.sd_card).is_dir():
-        raise user_error(f"--sd-card {args.sd_card}: no such directory")
     started = time.time()
     try:
         check_url(args.connect)
@@ -220,7 +218,8 @@ def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 600.0):
     t0 = time.monotonic()
     deadline = t0 + wait_s
     while True:
-        files = [p for p in (sd_card / "DCIM").rglob("*") if p.is_file()]
+        dcim = sd_card / "DCIM"
+        files = [p for p in dcim.rglob("*") if p.is_file()] if dcim.is_dir() else []
         vids = [
             p
             for p in files

@@ -236,7 +236,13 @@ def _print_survey(data: dict, out: Path, camera: str) -> None:
             f"{data['stand_density_plants_per_ha']} plants/ha, "
             f"{data['gaps']} gaps, {len(data['probable_doubles'])} probable doubles",
         ),
-        ("stages", ", ".join(f"{k} {v:.0f} s" for k, v in s["timings_s"].items())),
+        (
+            "stages",
+            ", ".join(
+                f"{k} {'skipped' if v == 0 else f'{v:.0f} s'}"
+                for k, v in s["this_run_s"].items()
+            ),
+        ),
     ):
         t.add_row(k, v)
     Console().print(t)

@@ -350,6 +350,10 @@ def process(
                 "ratio": round(measured / plot.row_spacing_m, 4),
             },
         }
+        # seconds per stage when each last ran (the manifest's), locate's own
+        survey["timings_s"] = {
+            k: v["timings_s"]["total"] for k, v in st.manifest.data["stages"].items()
+        } | {"locate": data["timings_s"].get("total", 0.0)}
         data["survey"] = survey
         from processing.plantmap_io import write_summary
 
@@ -364,7 +368,7 @@ def process(
         [out / "plants.csv", out / "summary.json"],
     )
     data = json.loads((out / "summary.json").read_text())
-    data["survey"]["timings_s"] = dict(st.timings)
+    data["survey"]["this_run_s"] = dict(st.timings)  # 0 where a stage was skipped
     data["survey"]["written"] = loc["written"]
     return data
 
