@@ -277,6 +277,29 @@ def _print_scores(sc) -> None:
     Console().print(t)
 
 
+def cmd_merge(args) -> int:
+    import numpy as np
+
+    from processing.cloud_io import read_cloud, write_cloud
+    from processing.merge import merge
+
+    clouds = [read_cloud(p) for p in args.clouds]
+    if args.voxel is not None:
+        voxel = args.voxel
+        if not voxel > 0:
+            raise UserError(f"--voxel must be positive, got {voxel}")
+    else:  # 1/100 of the first cloud's horizontal extent
+        voxel = float(np.ptp(clouds[0].xyz[:, :2], axis=0).max()) / 100
+    merged, regs = merge(clouds, voxel)
+    write_cloud(args.out, merged)
+    for r in regs[1:]:
+        print(
+            f"{r.source}: fitness {r.fitness:.3f}, inlier RMSE {r.rmse:.4g} (cloud units)"
+        )
+    print(f"merged {len(merged):,} points: {args.out}")
+    return EXIT_OK
+
+
 def cmd_sitl(args, rest: list[str]) -> int:
     from sitl.__main__ import main as sitl_main
 
@@ -364,6 +387,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", action="store_true")
 
+    mg = sub.add_parser("merge", help="register several clouds of one plot into one")
+    mg.add_argument(
+        "clouds", nargs="+", help="two or more clouds; the first is the frame"
+    )
+    mg.add_argument(
+        "--voxel",
+        type=float,
+        metavar="SIZE",
+        help="feature scale in the clouds' units (default 1/100 of the plot's extent)",
+    )
+    mg.add_argument("-o", "--out", required=True, metavar="MERGED.ply")
+
     from mission.cli_flight import add_parsers
     from mission.cli_process import add_parser as add_process
 
@@ -397,6 +432,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_locate(args)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command == "merge":
+            return cmd_merge(args)
         if args.command in ("plan", "plot"):
             from mission import cli_flight
 
