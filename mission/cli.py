@@ -124,6 +124,8 @@ def _print_locate(s: dict, written: dict) -> None:
         )
     con.print(t)
     h = s["height_m"]
+    if s["stats"].get("method_choice"):
+        con.print(s["stats"]["method_choice"])
     con.print(
         f"scale: {s['units']}; stand {s['stand_density_plants_per_ha']} plants/ha; "
         f"height mean {h.get('mean', 0) * 100:.1f} cm (min {h.get('min', 0) * 100:.1f}, max {h.get('max', 0) * 100:.1f}); "
@@ -332,9 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
     lo.add_argument(
         "--method",
         default="voting",
-        choices=["voting", "density"],
-        help="voting (the drone paper's cylinder votes) or density (the ToF paper's "
-        "density maxima)",
+        choices=["voting", "density", "auto"],
+        help="voting (the drone paper's cylinder votes), density (the ToF paper's "
+        "density maxima, segmentation and DBSCAN) or auto (by the cloud's density)",
     )
     lo.add_argument(
         "--preset",

@@ -205,7 +205,7 @@ def cmd_plot(args, user_error) -> int:
         Path(args.out),
         None,
         args.quick,
-        "density",
+        "auto",
         3.0,
         user_error,
     )

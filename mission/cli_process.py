@@ -49,10 +49,10 @@ def add_options(p) -> None:
     )
     p.add_argument(
         "--method",
-        default="density",
-        choices=["voting", "density"],
-        help="how plants are found in the cloud (default %(default)s: density maxima, "
-        "which need no resolved stalks)",
+        default="auto",
+        choices=["voting", "density", "auto"],
+        help="how plants are found in the cloud (default %(default)s: by the cloud's "
+        "density; the video's dense clouds go to density maxima)",
     )
     p.add_argument(
         "--key-frame-deg",
@@ -231,6 +231,7 @@ def _print_survey(data: dict, out: Path, camera: str) -> None:
             f"(ratio {sc['ratio']:.3f})",
         ),
         ("dense cloud", f"{s['dense_points']:,} points"),
+        ("method", data["stats"].get("method_choice", data["method"])),
         (
             "stand",
             f"{data['stand_density_plants_per_ha']} plants/ha, "

@@ -21,26 +21,35 @@ from processing.errors import LocateError
 from processing.localization.config import LocateConfig
 from processing.localization.density_method import locate as locate_density
 from processing.localization.voting_method import locate as locate_voting
-from processing.plants import PlantMap
 
 log = logging.getLogger("processing")
 METHODS = {"voting": locate_voting, "density": locate_density}
+AUTO_LOW_SHARE = 0.08  # of the plant points in the canopy's lowest quarter
 
 
-def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:
-    """Attach lat/lon to each plant and the rows' compass bearing."""
-    if not pm.plants:
-        return pm
-    from processing import georef  # pyproj: only for georeferenced clouds
+def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
+    """``--method auto``: cylinder votes need stalks in the cloud. Where the plant
+    points reach down to the soil (a close-range or ToF cloud: a fifth of them in
+    the canopy's lowest quarter) the voting method is used; where the plants are
+    seen as leaves from above (the video's dense cloud from altitude: a fortieth)
+    the density method. Returns the method and why, on a sample of the cloud."""
+    from processing.localization import voting_method as vm
 
-    xyz = np.array([[p.x, p.y, p.z] for p in pm.plants])
-    ll = georef.to_lat_lon(xyz, ref)
-    plants = tuple(
-        replace(p, lat=float(a), lon=float(b)) for p, (a, b) in zip(pm.plants, ll)
+    sample = cloud.xyz[:: max(1, len(cloud) // 300_000)]
+    rng = np.random.default_rng(cfg.seed)
+    plane, rs, rot, upm = vm._find_frame(sample, cfg, rng, vm._Timer())
+    al, _, _ = vm._align(sample, plane, rs, rot, upm)
+    sl = vm._separate_soil(al, cfg, rng)
+    low = float(np.mean(sl.plants_xyz[:, 2] < 0.25 * sl.canopy_m))
+    if low >= AUTO_LOW_SHARE:
+        return (
+            "voting",
+            f"auto: voting ({100 * low:.0f} % of the plant points low down: stalks resolved)",
+        )
+    return "density", (
+        f"auto: density (only {100 * low:.1f} % of the plant points low down: "
+        "stalks not resolved)"
     )
-    d = pm.frame.rotation[0]  # row direction in the cloud frame: x east, y north
-    azimuth = float(np.degrees(np.arctan2(d[0], d[1])) % 180.0)
-    return replace(pm, plants=plants, row_azimuth_deg=azimuth)
 
 
 def main(
@@ -59,9 +68,9 @@ def main(
     the second core while this one reads the cloud and locates the plants.
     """
     cfg.validate()
-    if cfg.method not in METHODS:
+    if cfg.method not in (*METHODS, "auto"):
         raise LocateError(
-            f"--method must be one of {', '.join(METHODS)}, got {cfg.method!r}"
+            f"--method must be one of {', '.join(METHODS)} or auto, got {cfg.method!r}"
         )
     log.info("locate %s with %s", cloud_path, cfg)
     with contextlib.ExitStack() as stack:
@@ -85,7 +94,14 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
     t_read = time.perf_counter() - t0
     if origin is not None:
         cloud = replace(cloud, georef=GeoReference(origin_lat_lon_alt=tuple(origin)))
+    chosen = None
+    if cfg.method == "auto":
+        method, chosen = choose_method(cloud, cfg)
+        log.info("%s", chosen)
+        cfg = replace(cfg, method=method)
     pm = METHODS[cfg.method](cloud, cfg, progress=progress)
+    if chosen:
+        pm.stats["method_choice"] = chosen
     if cloud.georef is not None:
         pm = georeference(pm, cloud.georef)
     pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
@@ -104,6 +120,18 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
         )
     if pending is not None:
         written["report"] = pending.result()
+    if pm.profile is not None:  # the height profile along each row
+        written["height_profile"] = write_text(
+            out_dir / "height_profile.csv", plantmap_io.height_profile_csv(pm)
+        )
+        if painter is not None:
+            written["height_profile_png"] = painter.paint_profile(
+                out_dir / "height_profile.png", pm
+            ).result()
+    if pm.labels is not None:  # which points belong to which plant
+        written["segments"] = plantmap_io.write_segments(
+            out_dir / "segments.ply", cloud, pm.labels
+        )
     pm.stats["timings_s"]["write"] = round(time.perf_counter() - t1, 4)
     pm.stats["timings_s"]["total"] = round(time.perf_counter() - t0, 4)
     data = plantmap_io.summary(pm, asdict(cfg), str(cloud_path))

@@ -81,7 +81,7 @@ class ProcessSettings:
     estimate_clock: bool = True
     crop_margin_m: float = 0.5
     dense: DenseSettings = field(default_factory=DenseSettings)
-    method: str = "voting"
+    method: str = "auto"
 
 
 def read_track(log_path: Path) -> FlightTrack:

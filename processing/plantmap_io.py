@@ -166,3 +166,49 @@ def _is_float(s) -> bool:
         return True
     except (TypeError, ValueError):
         return False
+
+
+def write_segments(path: Path, cloud, labels: np.ndarray) -> Path:
+    """The cloud as a PLY with a ``plant_id`` per point (-1: soil or unassigned),
+    in the cloud's own frame: per-plant segments for CloudCompare or open3d."""
+    from plyfile import PlyData, PlyElement
+
+    from processing.atomic import atomic_path
+
+    ftype = "f8" if np.abs(cloud.xyz).max(initial=0) > 1e4 else "f4"
+    dtype = [("x", ftype), ("y", ftype), ("z", ftype), ("plant_id", "i4")]
+    if cloud.rgb is not None:
+        dtype += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    v = np.empty(len(cloud.xyz), dtype=dtype)
+    v["x"], v["y"], v["z"] = cloud.xyz.T
+    v["plant_id"] = labels
+    if cloud.rgb is not None:
+        v["red"], v["green"], v["blue"] = cloud.rgb.T
+    with atomic_path(path) as tmp:
+        PlyData([PlyElement.describe(v, "vertex")]).write(str(tmp))
+    return Path(path)
+
+
+def height_profile_csv(pm) -> str:
+    """row, along_m (along the row, from the plot's first plant end), x, y (the
+    input frame), height_m (tallest plant over the soil mesh; empty: no plant)."""
+    p = pm.profile
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["row", "along_m", "x", "y", "height_m"])
+    row_y = np.array([r.offset_m for r in pm.rows])
+    ys = (
+        row_y[np.clip(p.row, 0, len(row_y) - 1)] if len(row_y) else np.zeros(len(p.row))
+    )
+    xy = pm.frame.to_input(np.column_stack([p.x_m, ys, np.zeros(len(p.x_m))]))
+    for r, a, (x, y, _), h in zip(p.row, p.x_m, xy, p.height_m):
+        w.writerow(
+            [
+                int(r),
+                f"{a:.3f}",
+                f"{x:.4f}",
+                f"{y:.4f}",
+                "" if not np.isfinite(h) else f"{h:.4f}",
+            ]
+        )
+    return buf.getvalue()

@@ -65,3 +65,8 @@ class PlantMap:
     stats: dict = field(default_factory=dict)  # clusters, counts, timings, heights
     canopy: np.ndarray | None = None  # top-view height raster (aligned), for the report
     canopy_extent: tuple[float, float, float, float] = (0, 0, 0, 0)
+    # per input point: the plant_id it belongs to, -1 for none (methods that
+    # segment the plants say so; None otherwise)
+    labels: np.ndarray | None = None
+    # the height profile along each row (localization.height_profile.Profile)
+    profile: object | None = None

@@ -32,7 +32,15 @@ class Painter:
         return self
 
     def paint(self, path: Path, pm: PlantMap, title: str = ""):
-        return self._pool.submit(write_report, Path(path), pm, title)
+        from dataclasses import replace
+
+        light = replace(pm, labels=None, profile=None)  # what the picture needs
+        return self._pool.submit(write_report, Path(path), light, title)
+
+    def paint_profile(self, path: Path, pm: PlantMap):
+        from dataclasses import replace
+
+        return self._pool.submit(write_profile, Path(path), replace(pm, labels=None))
 
     def __exit__(self, *exc) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -126,3 +134,42 @@ def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=100, format="png")
     return Path(path)
+
+
+def write_profile(path: Path, pm: PlantMap) -> Path:
+    """height_profile.png: each row's profile (tallest plant over the soil mesh
+    along the row) with the located plants on it."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    prof = pm.profile
+    n = max(len(pm.rows), 1)
+    fig = Figure(figsize=(12, 1.6 * n + 0.8))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    al = pm.frame.to_aligned(
+        np.array([[p.x, p.y, p.z] for p in pm.plants]).reshape(-1, 3)
+    )
+    rows = np.array([p.row for p in pm.plants])
+    hs = np.array([p.height_m for p in pm.plants])
+    for r, ax in enumerate(axes):
+        sel = prof.row == r
+        ax.fill_between(
+            prof.x_m[sel],
+            0,
+            np.nan_to_num(prof.height_m[sel]) * 100,
+            color="#4caf50",
+            alpha=0.6,
+            lw=0,
+        )
+        mine = rows == r
+        ax.plot(al[mine, 0], hs[mine] * 100, "v", color="#1b5e20", ms=4)
+        ax.set_ylabel(f"row {r}\ncm", fontsize=8)
+        ax.set_ylim(0, max(float(np.nanmax(prof.height_m, initial=0.1)) * 110, 1))
+    axes[-1].set_xlabel("along the row (m)")
+    axes[0].set_title(
+        "height profile: tallest plant over the soil mesh; ▼ located plants"
+    )
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    return path

@@ -1,30 +1,42 @@
-"""The ToF paper's way of finding stems (Vázquez-Arellano et al. 2018), on the same
-ground, rows and soil stages as the voting method: a bivariate point-density
-histogram of the plant points, its regional maxima, a radius filter on the closest
-Euclidean distance between maxima, and per plant a cylinder of points whose height
-over the soil is the plant's height.
+"""The ToF paper's method (Vázquez-Arellano et al. 2018), on the same ground, rows
+and soil stages as the voting method:
 
-It needs no stalk evidence near the soil, so it suits clouds where the stems are
-not resolved (photogrammetry of video from altitude) and the plant is seen as the
-mass of its leaves around the whorl.
+1. a bivariate point-density histogram of the plant points and its regional maxima;
+2. a radius filter on the closest Euclidean distance between maxima (densest first,
+   none closer than half the seed spacing to a kept one), and the row check;
+3. single-plant segmentation: a cylinder of points around each maximum;
+4. a local RANSAC plane through the lowest points in and around the cylinder strips
+   the soil under the plant;
+5. DBSCAN keeps the plant's own cluster (the one at the axis that reaches down to
+   the soil); a maximum without one is a leaf of a neighbour, not a plant;
+6. the stem at the middle of that cluster's lowest part, the height its top over
+   the local soil plane.
+
+Every point then carries the id of the plant it belongs to (``PlantMap.labels``).
+It needs no stalk evidence beyond a plant that stands on the soil, so it also suits
+clouds where stems are not resolved (photogrammetry of video from altitude).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
+from processing.localization import height_profile
 from processing.localization import voting_method as vm
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
 from processing.plants import PlantMap
 
-CELL_M = 0.01
-SIGMA_M = 0.02  # histogram smoothing
-UPPER = 0.3  # of the canopy height: the histogram counts the plant above this
-MIN_PEAK = 0.2  # of the strong (90th percentile) maxima's density
+CELL_M = 0.005
+SIGMA_M = 0.01  # histogram smoothing
+MIN_PEAK = 0.1  # of the strong (90th percentile) maxima's density
+EPS_SPACINGS = 5.0  # DBSCAN reach, in median point spacings
+REACH = 0.35  # the cluster must come down to this share of the plant's height
+FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resolved
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -58,6 +70,72 @@ def radius_filter(peaks: np.ndarray, radius: float) -> np.ndarray:
     return np.array(kept, int)
 
 
+def local_plane(pts: np.ndarray, rng, iters: int = 100, tol: float = 0.01):
+    """RANSAC plane z = a x + b y + c through the lowest points: (a, b, c)."""
+    low = pts[pts[:, 2] <= np.percentile(pts[:, 2], 30)]
+    if len(low) < 3:
+        return np.array([0.0, 0.0, float(np.min(pts[:, 2], initial=0.0))])
+    best, best_n = None, -1
+    a1 = np.column_stack([low[:, :2], np.ones(len(low))])
+    for _ in range(iters):
+        s = low[rng.choice(len(low), 3, replace=False)]
+        try:
+            coef = np.linalg.solve(np.column_stack([s[:, :2], np.ones(3)]), s[:, 2])
+        except np.linalg.LinAlgError:
+            continue
+        if np.hypot(*coef[:2]) > 0.5:  # steeper than 27°: not soil
+            continue
+        n = int(np.sum(np.abs(a1 @ coef - low[:, 2]) < tol))
+        if n > best_n:
+            best, best_n = coef, n
+    if best is None:
+        return np.array([0.0, 0.0, float(np.median(low[:, 2]))])
+    inl = np.abs(a1 @ best - low[:, 2]) < tol
+    return np.linalg.lstsq(a1[inl], low[inl, 2], rcond=None)[0]
+
+
+def dbscan(pts: np.ndarray, eps: float, min_points: int = 5) -> np.ndarray:
+    """open3d's DBSCAN: a cluster label per point, -1 for noise."""
+    import open3d as o3d
+
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.astype(float)))
+    return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False))
+
+
+def _segment(al_plane, h_soil, tree_all, x, y, r, band, rng, eps):
+    """The plant's points at (x, y): indices into the cloud, stem x, y, height.
+    ``al_plane``: aligned points, z over the plane; ``h_soil``: z over the soil
+    surface."""
+    idx = np.array(tree_all.query_ball_point([x, y], 2.0 * r), int)
+    if len(idx) < 10:
+        return None
+    around = al_plane[idx]
+    coef = local_plane(around, rng)  # the soil under and around the plant
+    h_local = around[:, 2] - (around[:, :2] @ coef[:2] + coef[2])
+    h = h_soil[idx]
+    inside = np.hypot(around[:, 0] - x, around[:, 1] - y) <= r
+    sel = inside & (h_local > band) & (h > band)  # soil stripped, both ways
+    if sel.sum() < 8:
+        return None
+    pts = np.column_stack([around[sel, :2], h[sel]])
+    lab = dbscan(pts, eps)
+    if (lab < 0).all():
+        return None
+    # the plant's own cluster: the one holding the points nearest the axis
+    d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+    near = lab[(lab >= 0) & (d <= np.percentile(d[lab >= 0], 20))]
+    own = (
+        np.bincount(near).argmax() if len(near) else np.bincount(lab[lab >= 0]).argmax()
+    )
+    mine = lab == own
+    top = float(np.percentile(pts[mine, 2], 99))
+    base = pts[mine & (pts[:, 2] <= band + REACH * top)]
+    if len(base) < 3 or pts[mine, 2].min() > band + REACH * top:
+        return None  # it does not come down to the soil: a neighbour's leaf
+    sx, sy = np.median(base[:, 0]), np.median(base[:, 1])
+    return idx[np.flatnonzero(sel)[mine]], float(sx), float(sy), top, len(base)
+
+
 def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     cfg.validate()
     if len(cloud) < vm.MIN_POINTS:
@@ -72,12 +150,10 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     with timer.stage("soil"):
         sl = vm._separate_soil(al, cfg, rng)
     p = sl.plants_xyz
+    half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima
-        upper = p[p[:, 2] >= UPPER * sl.canopy_m]
-        if len(upper) < 100:
-            raise LocateError("too few plant points above the soil to find plants")
-        peaks = maxima(upper[:, :2], CELL_M, SIGMA_M, cfg.seed_spacing_m / 2)
-    with timer.stage("extract"):
+        peaks = maxima(p[:, :2], CELL_M, SIGMA_M, half)
+    with timer.stage("extract"):  # the row check, then the radius filter
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
         d_row = np.min(np.abs(peaks[:, 1, None] - row_y[None, :]), axis=1)
         on_row = peaks[d_row <= tol]
@@ -85,33 +161,42 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
             raise LocateError("rows were found but no plant stands on them")
         strong = np.percentile(on_row[:, 2], 90)
         on_row = on_row[on_row[:, 2] >= MIN_PEAK * strong]
-        kept = on_row[radius_filter(on_row, cfg.seed_spacing_m / 2)]
-    with timer.stage("stems"):  # each plant's cylinder: its height over the soil
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(p[:, :2])
-        measured, votes = [], []
+        kept = on_row[radius_filter(on_row, half)]
+    with timer.stage("stems"):  # segmentation, local soil, DBSCAN, height
+        ground_z = sl.ground_z(al[:, 0], al[:, 1])
+        al_soil = al.copy()
+        al_soil[:, 2] = al[:, 2] + ground_z  # heights back over the aligned plane
+        tree_all = cKDTree(al_soil[:, :2])
+        spacing = _spacing(p)
+        eps = float(np.clip(EPS_SPACINGS * spacing, 0.01, 0.05))
+        measured, votes, members = [], [], []
+        rejected = 0
         for x, y, v in kept:
-            idx = tree.query_ball_point([x, y], cfg.seed_spacing_m / 2)
-            z = p[idx, 2] if idx else np.zeros(1)
-            measured.append(
-                Stem(
-                    float(x),
-                    float(y),
-                    (0.0, 0.0),
-                    float(np.percentile(z, 98)),
-                    len(idx),
-                    len(idx),
-                    1.0,
-                )
+            seg = _segment(
+                al_soil, al[:, 2], tree_all, x, y, 0.8 * half, sl.band_m, rng, eps
             )
+            if seg is None:
+                rejected += 1
+                continue
+            idx, sx, sy, top, nb = seg
+            measured.append(Stem(sx, sy, (0.0, 0.0), top, nb, len(idx), 1.0))
             votes.append(v)
+            members.append(idx)
+        unresolved = rejected > FALLBACK * len(kept)
+        if unresolved:  # stems not in the cloud: the canopy's own maxima
+            measured, votes, members = _canopy_maxima(p, al, row_y, tol, half, sl)
+        if not measured:
+            raise LocateError("no plant stands on the soil under the density maxima")
         votes = np.array(votes)
-        ok = np.ones(len(kept), bool)
-        doubles = np.zeros(len(kept), bool)
+        ok = np.ones(len(measured), bool)
+        doubles = np.zeros(len(measured), bool)
     with timer.stage("output"):
         plants, row_summaries = vm._plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
+        )
+        labels = _labels(len(cloud), plants, measured, members, frame, sl)
+        prof = height_profile.profile(
+            al_soil, sl.plant_mask, row_y, tol, segmented=labels >= 0
         )
         canopy, extent = vm._canopy_raster(al, sl.plant_mask)
     stats = {
@@ -123,7 +208,11 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "hough_contrast": round(rs.hough_contrast, 4),
         "row_tolerance_m": round(tol, 4),
         "density_maxima": len(peaks),
+        "after_radius_filter": len(kept),
+        "rejected": {"not_on_the_soil": rejected},
+        "stems_resolved": not unresolved,
         "canopy_height_p95_m": round(sl.canopy_m, 4),
+        "segmented_points": int((labels >= 0).sum()),
         "height_m": vm._describe(np.array([q.height_m for q in plants])),
         "timings_s": timer.timings,
     }
@@ -138,4 +227,63 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         stats=stats,
         canopy=canopy,
         canopy_extent=extent,
+        labels=labels,
+        profile=prof,
     )
+
+
+def _canopy_maxima(p, al, row_y, tol, half, sl):
+    """Where the cloud holds leaves but not stems (photogrammetry from altitude):
+    maxima of the upper canopy's density (the plant is the mass of leaves round
+    its whorl), unvalidated; heights from a cylinder round each."""
+    upper = p[p[:, 2] >= 0.3 * sl.canopy_m]
+    if len(upper) < 100:
+        return [], [], []
+    peaks = maxima(upper[:, :2], 0.01, 0.02, half)
+    d_row = np.min(np.abs(peaks[:, 1, None] - row_y[None, :]), axis=1)
+    on_row = peaks[d_row <= tol]
+    if not len(on_row):
+        return [], [], []
+    on_row = on_row[on_row[:, 2] >= 0.2 * np.percentile(on_row[:, 2], 90)]
+    kept = on_row[radius_filter(on_row, half)]
+    plant_idx = np.flatnonzero(sl.plant_mask)
+    tree = cKDTree(p[:, :2])
+    measured, votes, members = [], [], []
+    for x, y, v in kept:
+        idx = np.array(tree.query_ball_point([x, y], half), int)
+        z = p[idx, 2] if len(idx) else np.zeros(1)
+        measured.append(
+            Stem(
+                float(x),
+                float(y),
+                (0.0, 0.0),
+                float(np.percentile(z, 98)),
+                0,
+                len(idx),
+                0.0,
+            )
+        )
+        votes.append(v)
+        members.append(plant_idx[idx])
+    return measured, votes, members
+
+
+def _spacing(p: np.ndarray) -> float:
+    """Median nearest-neighbour distance of (a sample of) the plant points."""
+    s = p[:: max(1, len(p) // 20000)]
+    d, _ = cKDTree(s).query(s, k=2)
+    return float(np.median(d[:, 1])) * np.sqrt(max(1, len(p) // 20000))
+
+
+def _labels(n, plants, measured, members, frame, sl) -> np.ndarray:
+    """Per input point, the plant_id of the plant whose cluster holds it."""
+    labels = np.full(n, -1, np.int64)
+    # plants are ordered by row and along it; find each one's measured stem
+    xy = frame.to_aligned(np.array([[q.x, q.y, q.z] for q in plants]))[:, :2]
+    stems = np.array([[m.x_m, m.y_m] for m in measured])
+    j = cKDTree(stems).query(xy)[1]
+    for q, k in zip(plants, j):
+        mem = members[k]
+        free = labels[mem] < 0
+        labels[mem[free]] = q.plant_id
+    return labels

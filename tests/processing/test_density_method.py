@@ -1,0 +1,105 @@
+"""The ToF paper's method on a small ToF-like field: density maxima, the radius
+filter, per-plant segmentation with local RANSAC and DBSCAN, heights over the soil,
+the height profile against the soil mesh, the labelled cloud; and --method auto."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from plyfile import PlyData
+
+from benchmarks.methods_bench import profile_error_cm
+from mission.cli import main
+from processing import locate as locate_stage
+from processing.cloud import PointCloud
+from processing.cloud_io import write_cloud
+from processing.evaluate import score_map
+from processing.localization.config import LocateConfig
+from processing.localization.density_method import locate, radius_filter
+
+
+def _cfg(spec, **kw):
+    return LocateConfig(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
+        method="density",
+        **kw,
+    )
+
+
+def test_radius_filter_keeps_the_densest_of_close_maxima():
+    peaks = np.array([[0, 0, 9.0], [0.03, 0, 8.0], [0.2, 0, 7.0], [0.22, 0.01, 1.0]])
+    assert list(radius_filter(peaks, 0.05)) == [0, 2]
+
+
+def test_tof_field_stems_heights_and_profile(tof_small):
+    fld, sc = tof_small
+    cfg = _cfg(fld.spec, units="m")
+    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    s = score_map(pm.plants, sc.truth, fld.spec.seed_spacing_m / 2, 1.0)
+    # a quarter of the preset's points (300 k): 94 % found at 97 % measured; the
+    # full preset's figures are the benchmark's (README)
+    assert s.found >= 0.92 and s.precision >= 0.93
+    assert s.stem_error_mean_cm <= 1.5 and s.height_mae_cm <= 2.0
+    assert profile_error_cm(pm, sc.truth, cfg.stalk_diameter_m, 1.0) <= 1.0
+    # every plant owns points, and they stand round its stem
+    lab = pm.labels
+    assert lab.shape == (len(sc.xyz),)
+    ids = {p.plant_id for p in pm.plants}
+    assert set(np.unique(lab[lab >= 0])) == ids
+    for p in pm.plants[:: max(1, len(pm.plants) // 20)]:
+        pts = sc.xyz[lab == p.plant_id]
+        d = np.hypot(pts[:, 0] - p.x, pts[:, 1] - p.y)
+        assert np.median(d) < fld.spec.seed_spacing_m / 2
+
+
+def test_locate_writes_profile_and_segments(tof_small, tmp_path):
+    fld, sc = tof_small
+    cloud = tmp_path / "cloud.ply"
+    write_cloud(cloud, PointCloud(sc.xyz, sc.rgb))
+    out = tmp_path / "map"
+    written = locate_stage.main(_cfg(fld.spec), cloud, out)
+    rows = (out / "height_profile.csv").read_text().splitlines()
+    assert rows[0] == "row,along_m,x,y,height_m" and len(rows) > 500
+    assert written["height_profile_png"].stat().st_size > 10_000
+    seg = PlyData.read(str(out / "segments.ply"))["vertex"]
+    assert len(seg) == len(sc.xyz) and (np.asarray(seg["plant_id"]) >= 0).sum() > 1000
+    s = json.loads((out / "summary.json").read_text())
+    assert s["method"] == "density" and s["stats"]["stems_resolved"]
+
+
+def test_auto_chooses_by_what_the_cloud_shows(tof_small, tmp_path, capsys):
+    fld, sc = tof_small
+    cfg = _cfg(fld.spec, units="m").with_(method="auto")
+    assert locate_stage.choose_method(PointCloud(sc.xyz), cfg)[0] == "voting"
+    # the same field seen from above: its plants' points in the lowest quarter of
+    # the canopy mostly hidden (as a video's dense cloud from altitude has them)
+    al_z = sc.xyz[:, 2] - np.percentile(sc.xyz[:, 2], 5)
+    rng = np.random.default_rng(0)
+    hidden = (al_z > 0.04) & (al_z < 0.1) & (rng.random(len(al_z)) < 0.95)
+    above = PointCloud(sc.xyz[~hidden], sc.rgb[~hidden])
+    method, why = locate_stage.choose_method(above, cfg)
+    assert method == "density" and "not resolved" in why
+    p = tmp_path / "above.ply"
+    write_cloud(p, above)
+    rc = main(
+        [
+            "locate",
+            str(p),
+            "--row-spacing",
+            str(fld.spec.row_spacing_m),
+            "--seed-spacing",
+            str(fld.spec.seed_spacing_m),
+            "--units",
+            "m",
+            "--method",
+            "auto",
+            "--no-picture",
+            "-o",
+            str(tmp_path / "m"),
+        ]
+    )
+    assert rc == 0
+    assert "auto: density" in capsys.readouterr().out
