@@ -21,6 +21,7 @@ from processing.errors import LocateError
 from processing.localization.config import LocateConfig
 from processing.localization.density_method import locate as locate_density
 from processing.localization.voting_method import locate as locate_voting
+from processing.plants import PlantMap
 
 log = logging.getLogger("processing")
 METHODS = {"voting": locate_voting, "density": locate_density}
@@ -50,6 +51,22 @@ def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
         f"auto: density (only {100 * low:.1f} % of the plant points low down: "
         "stalks not resolved)"
     )
+
+
+def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:
+    """Attach lat/lon to each plant and the rows' compass bearing."""
+    if not pm.plants:
+        return pm
+    from processing import georef  # pyproj: only for georeferenced clouds
+
+    xyz = np.array([[p.x, p.y, p.z] for p in pm.plants])
+    ll = georef.to_lat_lon(xyz, ref)
+    plants = tuple(
+        replace(p, lat=float(a), lon=float(b)) for p, (a, b) in zip(pm.plants, ll)
+    )
+    d = pm.frame.rotation[0]  # row direction in the cloud frame: x east, y north
+    azimuth = float(np.degrees(np.arctan2(d[0], d[1])) % 180.0)
+    return replace(pm, plants=plants, row_azimuth_deg=azimuth)
 
 
 def main(
