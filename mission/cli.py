@@ -334,7 +334,6 @@ def build_parser() -> argparse.ArgumentParser:
     lo.add_argument(
         "--method",
         default="voting",
-        choices=["voting", "density", "auto"],
         help="voting (the drone paper's cylinder votes), density (the ToF paper's "
         "density maxima, segmentation and DBSCAN) or auto (by the cloud's density)",
     )

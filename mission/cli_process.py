@@ -50,7 +50,6 @@ def add_options(p) -> None:
     p.add_argument(
         "--method",
         default="auto",
-        choices=["voting", "density", "auto"],
         help="how plants are found in the cloud (default %(default)s: by the cloud's "
         "density; the video's dense clouds go to density maxima)",
     )
@@ -132,6 +131,8 @@ def run(
         raise user_error(f"{log_path}: no such file")
     if not 0.5 <= spacing_deg <= 30:
         raise user_error("--key-frame-deg must be within 0.5..30")
+    if method not in ("auto", "voting", "density"):
+        raise user_error(f"--method must be auto, voting or density, got {method!r}")
     plot = None if quick else read_plot(plot_path)
     cam, lens = _lens(camera_name, log_path, user_error)
     with _progress() as progress:
