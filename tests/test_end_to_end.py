@@ -80,6 +80,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
             "--truth",
             str(sd / "truth" / "truth.geojson"),
             "--remove-offset",
+            "2.5",
             "--json",
         ],
         capture_output=True,
@@ -89,8 +90,11 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
     assert e.returncode == 0, e.stderr
     sc = json.loads(e.stdout)
     print(json.dumps(sc, indent=1))
-    assert sum(v * v for v in sc["common_offset_m"]) ** 0.5 <= 1.5
-    # measured: found 64.5 %, precision 72.3 %, stem error 5.1 cm, offset 0.78 m; the
+    # the simulator's GPS wanders 0.6 m per axis: its common error is under 1.5 m in
+    # about 96 % of flights (measured 0.78 and 1.37 m); 2 m keeps the test from
+    # failing on the GPS alone while still catching an offset processing adds
+    assert sum(v * v for v in sc["common_offset_m"]) ** 0.5 <= 2.0
+    # measured: found 64.5 / 60.2 %, precision 72.3 / 66.7 %, stem error 5.1 / 4.6 cm; the
     # issue's 92 % / 90 % / 5 cm are not reached yet (README, "Processing accuracy")
     assert sc["found"] >= 0.5 and sc["precision"] >= 0.6
     assert sc["stem_error_mean_cm"] <= 6.0
