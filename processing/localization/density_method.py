@@ -216,17 +216,17 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "height_m": vm._describe(np.array([q.height_m for q in plants])),
         "timings_s": timer.timings,
     }
-    return PlantMap(
-        plants=plants,
-        rows=row_summaries,
-        frame=frame,
-        row_azimuth_deg=None,
-        row_angle_input_deg=float(np.degrees(np.arctan2(rot[0, 1], rot[0, 0]))),
-        measured_row_spacing=float(rs.spacing),
-        units_note=vm._units_note(upm, cfg.units),
-        stats=stats,
-        canopy=canopy,
-        canopy_extent=extent,
+    return vm.plant_map(
+        plants,
+        row_summaries,
+        frame,
+        rot,
+        rs,
+        upm,
+        cfg,
+        stats,
+        canopy,
+        extent,
         labels=labels,
         profile=prof,
     )

@@ -198,9 +198,16 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "height_m": _describe(np.array([p.height_m for p in plants])),
         "timings_s": timer.timings,
     }
+    return plant_map(
+        plants, row_summaries, frame, rot, rs, upm, cfg, stats, canopy, extent
+    )
+
+
+def plant_map(plants, rows_, frame, rot, rs, upm, cfg, stats, canopy, extent, **extra):
+    """The PlantMap both methods return, from what the shared stages found."""
     return PlantMap(
         plants=plants,
-        rows=row_summaries,
+        rows=rows_,
         frame=frame,
         row_azimuth_deg=None,
         row_angle_input_deg=float(np.degrees(np.arctan2(rot[0, 1], rot[0, 0]))),
@@ -209,6 +216,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         stats=stats,
         canopy=canopy,
         canopy_extent=extent,
+        **extra,
     )
 
 

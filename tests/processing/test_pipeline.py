@@ -45,17 +45,22 @@ def survey(tmp_path_factory):
 def processed(survey, tmp_path_factory):
     out = tmp_path_factory.mktemp("processed")
     t0 = time.perf_counter()
-    rc = main(
+    rc = _process_survey(survey, out)
+    return rc, out, time.perf_counter() - t0
+
+
+def _process_survey(survey, out: Path, *extra: str) -> int:
+    return main(
         [
             "process",
             str(survey["video"]),
             "--flight-log",
             str(survey["flight_log"]),
+            *extra,
             "-o",
             str(out),
         ]
     )
-    return rc, out, time.perf_counter() - t0
 
 
 def _hashes(out: Path) -> dict:
@@ -128,19 +133,7 @@ def test_a_rerun_skips_every_stage_and_changes_nothing(processed, survey, capsys
     before = _hashes(out)
     capsys.readouterr()
     t0 = time.perf_counter()
-    assert (
-        main(
-            [
-                "process",
-                str(survey["video"]),
-                "--flight-log",
-                str(survey["flight_log"]),
-                "-o",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert _process_survey(survey, out) == 0
     assert time.perf_counter() - t0 < 20
     assert _hashes(out) == before
     assert capsys.readouterr().err.count("unchanged, skipped") == 5
@@ -154,19 +147,7 @@ def test_a_changed_parameter_redoes_only_the_stages_after_it(
     shutil.copytree(out, copy)
     before = _hashes(copy)
     (copy / "cloud.ply").unlink()  # a lost output: dense is redone, and locate
-    assert (
-        main(
-            [
-                "process",
-                str(survey["video"]),
-                "--flight-log",
-                str(survey["flight_log"]),
-                "-o",
-                str(copy),
-            ]
-        )
-        == 0
-    )
+    assert _process_survey(survey, copy) == 0
     after = _hashes(copy)
     for stage in ("frames", "reconstruct", "georegister"):
         assert after[stage] == before[stage]
