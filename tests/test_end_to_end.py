@@ -28,7 +28,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
         "--sd-card",
         str(sd),
         "--frame-size",
-        "960x540",
+        "1280x720",
         "--fps",
         "10",
     )
@@ -69,7 +69,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
             indent=1,
         )
     )
-    assert s["registered_fraction"] >= 0.9  # measured 0.95 (116 of 122)
+    assert s["registered_fraction"] >= 0.9  # measured 0.94-0.95
     e = subprocess.run(
         [
             sys.executable,
@@ -94,7 +94,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
     # about 96 % of flights (measured 0.78 and 1.37 m); 2 m keeps the test from
     # failing on the GPS alone while still catching an offset processing adds
     assert sum(v * v for v in sc["common_offset_m"]) ** 0.5 <= 2.0
-    # measured: found 64.5 / 60.2 %, precision 72.3 / 66.7 %, stem error 5.1 / 4.6 cm; the
-    # issue's 92 % / 90 % / 5 cm are not reached yet (README, "Processing accuracy")
-    assert sc["found"] >= 0.5 and sc["precision"] >= 0.6
-    assert sc["stem_error_mean_cm"] <= 6.0
+    # measured at 1280x720: found 76.3 %, precision 91.0 %, stem error 3.97 cm; the
+    # issue's 92 % found is not reached yet (README, "Processing accuracy")
+    assert sc["found"] >= 0.65 and sc["precision"] >= 0.8
+    assert sc["stem_error_mean_cm"] <= 5.0

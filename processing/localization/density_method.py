@@ -37,6 +37,7 @@ MIN_PEAK = 0.1  # of the strong (90th percentile) maxima's density
 EPS_SPACINGS = 5.0  # DBSCAN reach, in median point spacings
 REACH = 0.35  # the cluster must come down to this share of the plant's height
 FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resolved
+CANOPY_UPPER = 0.5  # without stems: the density of the canopy above half its height
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -236,7 +237,7 @@ def _canopy_maxima(p, al, row_y, tol, half, sl):
     """Where the cloud holds leaves but not stems (photogrammetry from altitude):
     maxima of the upper canopy's density (the plant is the mass of leaves round
     its whorl), unvalidated; heights from a cylinder round each."""
-    upper = p[p[:, 2] >= 0.3 * sl.canopy_m]
+    upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
     peaks = maxima(upper[:, :2], 0.01, 0.02, half)
@@ -244,7 +245,7 @@ def _canopy_maxima(p, al, row_y, tol, half, sl):
     on_row = peaks[d_row <= tol]
     if not len(on_row):
         return [], [], []
-    on_row = on_row[on_row[:, 2] >= 0.2 * np.percentile(on_row[:, 2], 90)]
+    on_row = on_row[on_row[:, 2] >= MIN_PEAK * np.percentile(on_row[:, 2], 90)]
     kept = on_row[radius_filter(on_row, half)]
     plant_idx = np.flatnonzero(sl.plant_mask)
     tree = cKDTree(p[:, :2])
