@@ -56,11 +56,15 @@ class FlightTrack:
                 f"{self.path}: no video_start event: no video was recorded"
             )
         # the camera's own account of when each recording began, where it gave one
-        cam = [
-            (t, int(e.split("=", 1)[1]) / 1000.0)
-            for t, e in self.events
-            if e.startswith("camera_start_ms=")
-        ]
+        cam = []
+        for t, e in self.events:
+            if e.startswith("camera_start_ms="):
+                try:
+                    cam.append((t, int(e.split("=", 1)[1]) / 1000.0))
+                except ValueError:
+                    raise FlightLogError(
+                        f"{self.path}: event {e!r}: not a time in milliseconds"
+                    ) from None
         wins = []
         for k, s in enumerate(starts):
             after = [x for x in stops if x > s]

@@ -88,3 +88,30 @@ def test_a_log_without_video(tmp_path):
         read_flight_log(p).video_windows()
     with pytest.raises(FlightLogError, match="no such file"):
         read_flight_log(tmp_path / "nope.csv")
+
+
+def test_video_starts_when_the_camera_says_and_a_bad_report_is_named(tmp_path):
+    log = FlightLog(tmp_path / "flight.csv")
+    t = Telemetry(
+        lat=38.9, lon=-92.3, alt_amsl=250.0, alt_rel=10.0, utc_offset_ms=1.8e12
+    )
+    for k in range(60):
+        t.time_boot_ms = 10_000 + 100 * k
+        t.yaw = 2.0 * k
+        if k == 10:
+            log.event("video_start")  # logged at 11.0 s
+        if k == 15:
+            log.event("camera_start_ms=11250")  # the camera began at 11.25 s
+        if k == 50:
+            log.event("video_stop")
+        log.sample(t)
+    log.close()
+    assert read_flight_log(tmp_path / "flight.csv").video_windows()[0] == (11.25, 15.0)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(
+        (tmp_path / "flight.csv")
+        .read_text()
+        .replace("camera_start_ms=11250", "camera_start_ms=soon")
+    )
+    with pytest.raises(FlightLogError, match=r"bad\.csv: event 'camera_start_ms=soon'"):
+        read_flight_log(bad).video_windows()
