@@ -35,6 +35,12 @@ COLUMNS = (
 FLUSH_S = 1.0
 
 
+def utc_text(unix_s: float) -> str:
+    """``time_utc`` as the log writes it: ISO 8601, milliseconds, ``Z``."""
+    utc = datetime.fromtimestamp(unix_s, tz=timezone.utc)
+    return utc.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
 def _fmt(v, nd: int) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return ""
@@ -68,14 +74,13 @@ class FlightLog:
             unix_ms = t.utc_offset_ms + t.time_boot_ms
         else:
             unix_ms = time.time() * 1000.0
-        utc = datetime.fromtimestamp(unix_ms / 1000.0, tz=timezone.utc)
         ev = "|".join(self._pending)
         if ev:
             self.events.append((t.time_boot_ms, ev))
         self._pending = []
         self._w.writerow(
             (
-                utc.isoformat(timespec="milliseconds").replace("+00:00", "Z"),
+                utc_text(unix_ms / 1000.0),
                 t.time_boot_ms,
                 _fmt(t.lat, 8),
                 _fmt(t.lon, 8),

@@ -1,9 +1,9 @@
 """The dense cloud on the CPU: rectified stereo between neighbouring orbit frames,
 fused by multi-view consistency (DESIGN.md, "densify").
 
-pycolmap's PatchMatch needs CUDA; where pycolmap has it, `densify` runs
-PatchMatch and stereo fusion instead. Otherwise, for each registered frame, the
-next frame at least ``baseline_deg`` further round the orbit is its partner: the
+pycolmap's PatchMatch needs CUDA, which no pycolmap here has; a PatchMatch path
+for CUDA builds is not written yet (it could not be run or tested here). For each
+registered frame, the next frame at least ``baseline_deg`` further round the orbit is its partner: the
 pair is rectified from the two georegistered poses (OpenCV's stereoRectify), matched
 with semi-global block matching (SGBM, with a left-right check), and its disparities
 triangulated into ENU metres. Every point must then be seen by other pairs: a point
@@ -50,11 +50,11 @@ class Crop:
     def contains(self, xyz: np.ndarray) -> np.ndarray:
         from matplotlib.path import Path as MplPath
 
-        inside = MplPath(self.polygon_en_m).contains_points(
+        # the sign that grows the path depends on its orientation: take both
+        path = MplPath(self.polygon_en_m)
+        inside = path.contains_points(
             xyz[:, :2], radius=-2 * self.margin_m
-        ) | MplPath(self.polygon_en_m).contains_points(
-            xyz[:, :2], radius=2 * self.margin_m
-        )
+        ) | path.contains_points(xyz[:, :2], radius=2 * self.margin_m)
         return inside & (xyz[:, 2] >= self.z_min_m) & (xyz[:, 2] <= self.z_max_m)
 
 

@@ -149,12 +149,9 @@ def place(track: FlightTrack, frames_: list[tuple], t0_s: float) -> list[KeyFram
 
 
 def _iso(utc_s: float) -> str:
-    from datetime import datetime, timezone
+    from mission.flightlog import utc_text
 
-    if not np.isfinite(utc_s):
-        return ""
-    d = datetime.fromtimestamp(utc_s, tz=timezone.utc)
-    return d.strftime("%Y-%m-%dT%H:%M:%S.") + f"{d.microsecond // 1000:03d}Z"
+    return utc_text(utc_s) if np.isfinite(utc_s) else ""
 
 
 def write_table(path: Path, keys: list[KeyFrame]) -> Path:

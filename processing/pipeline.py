@@ -396,7 +396,8 @@ def _georegister(out: Path, fr: dict, rec: dict, track, origin, s) -> dict:
         0.0,
         {},
     )
-    reg = [n for n in names if n in set(rec["registered"])]
+    registered = set(rec["registered"])
+    reg = [n for n in names if n in registered]
     nominal = np.array([t0 + vt[n] for n in reg])
     offset, note = 0.0, "not estimated"
     est = None
@@ -411,8 +412,8 @@ def _georegister(out: Path, fr: dict, rec: dict, track, origin, s) -> dict:
             offset, note = est.offset_s, "estimated from the camera path"
         else:
             note = (
-                "not observable (the path does not pin it down); the logged video "
-                "start is used"
+                "not observable (the path does not pin it down); the camera's own "
+                "recording start (or the logged video_start) is used"
             )
     pos = positions_at(nominal + offset)
     gps = {n: p for n, p in zip(reg, pos) if np.isfinite(p).all()}
@@ -532,8 +533,7 @@ def quick(
         spacing_deg=spacing_deg,
         progress=lambda k, n: progress("frames", k - 1, n, ""),
     )
-    start = track.video_windows()[0][0]
-    yaw = track.at(start + np.array([k.video_time_s for k in keys]))["yaw"]
+    yaw = np.array([k.yaw for k in keys])  # the log's heading at each key frame
     turned = np.degrees(np.unwrap(np.radians(yaw[np.isfinite(yaw)])))
     coverage = float(np.ptp(turned)) if len(turned) > 1 else 0.0
     reasons = []

@@ -16,14 +16,14 @@ import io
 import json
 import math
 from dataclasses import asdict, dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from mission.camera import CAMERAS
 from mission.files import write_text_atomic
-from mission.flightlog import COLUMNS
+from mission.flightlog import COLUMNS, utc_text
 from mission.orbit import LocalFrame
 from mission.plot import Plot, plot_geojson
 
@@ -111,7 +111,7 @@ def make(
     rng = np.random.default_rng(o.seed + 7)
     boot0, t_video = 20.0, 22.0
     t_end = t_video + o.seconds + 2.0
-    utc0 = datetime(2026, 6, 20, 15, 0, 0, tzinfo=timezone.utc)
+    utc0 = datetime(2026, 6, 20, 15, 0, 0, tzinfo=timezone.utc).timestamp()
     buf = io.StringIO()
     wr = csv.writer(buf, lineterminator="\n")
     wr.writerow(COLUMNS)
@@ -130,10 +130,9 @@ def make(
         elif o.camera_reports and t_video < tb < t_video + o.seconds:
             if abs((tb - t_video) - round(tb - t_video)) < 0.05:  # once a second
                 event = f"camera_start_ms={int(round((t_video + o.latency_s) * 1000))}"
-        ts = utc0 + timedelta(seconds=float(tb))
         wr.writerow(
             [
-                ts.strftime("%Y-%m-%dT%H:%M:%S.") + f"{ts.microsecond // 1000:03d}Z",
+                utc_text(utc0 + float(tb)),
                 int(round(tb * 1000)),
                 f"{lat:.8f}",
                 f"{lon:.8f}",

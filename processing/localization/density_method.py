@@ -156,13 +156,9 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         peaks = maxima(p[:, :2], CELL_M, SIGMA_M, half)
     with timer.stage("extract"):  # the row check, then the radius filter
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
-        d_row = np.min(np.abs(peaks[:, 1, None] - row_y[None, :]), axis=1)
-        on_row = peaks[d_row <= tol]
-        if not len(on_row):
+        kept = _on_rows(peaks, row_y, tol, half)
+        if not len(kept):
             raise LocateError("rows were found but no plant stands on them")
-        strong = np.percentile(on_row[:, 2], 90)
-        on_row = on_row[on_row[:, 2] >= MIN_PEAK * strong]
-        kept = on_row[radius_filter(on_row, half)]
     with timer.stage("stems"):  # segmentation, local soil, DBSCAN, height
         ground_z = sl.ground_z(al[:, 0], al[:, 1])
         al_soil = al.copy()
@@ -185,7 +181,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
             members.append(idx)
         unresolved = rejected > FALLBACK * len(kept)
         if unresolved:  # stems not in the cloud: the canopy's own maxima
-            measured, votes, members = _canopy_maxima(p, al, row_y, tol, half, sl)
+            measured, votes, members = _canopy_maxima(p, row_y, tol, half, sl)
         if not measured:
             raise LocateError("no plant stands on the soil under the density maxima")
         votes = np.array(votes)
@@ -233,20 +229,25 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     )
 
 
-def _canopy_maxima(p, al, row_y, tol, half, sl):
+def _on_rows(peaks: np.ndarray, row_y: np.ndarray, tol: float, radius: float):
+    """The maxima within ``tol`` of a row, not too faint against the strong ones
+    (MIN_PEAK of their 90th percentile), through the radius filter."""
+    d_row = np.min(np.abs(peaks[:, 1, None] - row_y[None, :]), axis=1)
+    on_row = peaks[d_row <= tol]
+    if not len(on_row):
+        return on_row
+    on_row = on_row[on_row[:, 2] >= MIN_PEAK * np.percentile(on_row[:, 2], 90)]
+    return on_row[radius_filter(on_row, radius)]
+
+
+def _canopy_maxima(p, row_y, tol, half, sl):
     """Where the cloud holds leaves but not stems (photogrammetry from altitude):
     maxima of the upper canopy's density (the plant is the mass of leaves round
     its whorl), unvalidated; heights from a cylinder round each."""
     upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
-    peaks = maxima(upper[:, :2], 0.01, 0.02, half)
-    d_row = np.min(np.abs(peaks[:, 1, None] - row_y[None, :]), axis=1)
-    on_row = peaks[d_row <= tol]
-    if not len(on_row):
-        return [], [], []
-    on_row = on_row[on_row[:, 2] >= MIN_PEAK * np.percentile(on_row[:, 2], 90)]
-    kept = on_row[radius_filter(on_row, half)]
+    kept = _on_rows(maxima(upper[:, :2], 0.01, 0.02, half), row_y, tol, half)
     plant_idx = np.flatnonzero(sl.plant_mask)
     tree = cKDTree(p[:, :2])
     measured, votes, members = [], [], []
