@@ -17,6 +17,7 @@ from processing.errors import FlightLogError
 
 # the format is the one `survey plot` writes (mission.flightlog): its number columns
 NUMERIC = tuple(c for c in COLUMNS if c not in ("time_utc", "flight_mode", "event"))
+ORBIT_PAD_S = 0.5  # frames kept either side of the logged orbit (its telemetry lags)
 REQUIRED = ("time_boot_ms", "lat", "lon", "alt_amsl", "alt_rel", "yaw", "event")
 MIN_RATE_HZ = 5.0
 
@@ -47,6 +48,17 @@ class FlightTrack:
 
     def event_times(self, name: str) -> list[float]:
         return [t for t, e in self.events if e == name]
+
+    def orbit_part(self, start_s: float, stop_s: float) -> tuple[float, float]:
+        """The part of the recording ``start_s``..``stop_s`` flown on the orbit, where
+        the log marks it (orbit_start, orbit_end events); else the whole recording.
+        The lead-in to the orbit is filmed too, turning and accelerating: its frames
+        are blurred and off the circle."""
+        lo = [t for t in self.event_times("orbit_start") if start_s - 1 <= t <= stop_s]
+        hi = [t for t in self.event_times("orbit_end") if start_s <= t <= stop_s + 1]
+        a = max(start_s, lo[0] - ORBIT_PAD_S) if lo else start_s
+        b = min(stop_s, hi[-1] + ORBIT_PAD_S) if hi else stop_s
+        return (a, b) if b > a else (start_s, stop_s)
 
     def video_windows(self) -> list[tuple[float, float]]:
         """(start, stop) vehicle times of each recording, in order."""

@@ -5,7 +5,9 @@ A frame's vehicle time is the recording's start in the log plus its video time
 (plus ``offset_s``, the camera's start latency, which a later stage estimates).
 Along the orbit the nose stays on the plot centre, so the unwrapped heading is the
 angle round the orbit: frames are binned every ``spacing_deg`` of it and in each
-bin the sharpest well-exposed frame is kept.
+bin the sharpest well-exposed frame is kept, unless it is still blurred (under
+BLUR_FLOOR of the others' median sharpness). Where the log marks the orbit
+(orbit_start, orbit_end), only frames flown on it are taken, not the lead-in.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from processing.video import exposure, frames, probe, sharpness
 
 LUMA_RANGE = (0.08, 0.92)
 MAX_CLIPPED = 0.05
+BLUR_FLOOR = 0.35  # of the key frames' median sharpness
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,9 @@ def select(
         )
     # the log at every frame's instant, once: heading unwrapped round the orbit
     times = start + offset_s + np.arange(info.frames) / info.fps
+    lo, hi = track.orbit_part(start, stop)
     yaw = track.at(times)["yaw"]
+    yaw[(times < lo) | (times > hi)] = np.nan  # the lead-in, the way out
     seen = np.isfinite(yaw)
     turned = np.full(info.frames, np.nan)
     if seen.any():
@@ -85,6 +90,9 @@ def select(
             best[b] = (s, k, luma, img)
         if progress:
             progress(k + 1, info.frames)
+    if best:  # a bin's best that is still far blurrier than the rest: motion blur
+        floor = BLUR_FLOOR * float(np.median([v[0] for v in best.values()]))
+        best = {b: v for b, v in best.items() if v[0] >= floor}
     if not best:
         raise VideoError(
             f"{video}: no usable frame (all dark, bright or outside the log)"

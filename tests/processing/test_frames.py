@@ -79,3 +79,44 @@ def test_a_video_longer_than_the_recording_is_refused(tmp_path):
     )
     with pytest.raises(VideoError, match="not this flight's video"):
         select(video, short, tmp_path / "out")
+
+
+def test_the_lead_in_and_blurred_stretches_give_no_key_frame(tmp_path):
+    """The camera films from before the orbit: the lead-in (turning, off the circle)
+    is left out where the log marks the orbit, and a stretch blurred in every frame
+    (a gust) leaves its bins empty rather than filled with the least bad frame."""
+    log = FlightLog(tmp_path / "flight.csv")
+    t = Telemetry(
+        lat=38.9, lon=-92.3, alt_amsl=257.0, alt_rel=17.0, utc_offset_ms=1.8e12
+    )
+    for k in range(160):  # 16 s at 10 Hz
+        ts = k / 10
+        t.time_boot_ms = int(20_000 + 1000 * ts)
+        # lead-in: swinging from 100 deg; on the orbit from 3.5 s: 40 deg/s
+        t.yaw = (100 - 20 * ts) if ts < 3.5 else (30.0 + 40.0 * (ts - 3.5)) % 360
+        for at, name in ((10, "video_start"), (35, "orbit_start"), (125, "orbit_end")):
+            if k == at:
+                log.event(name)
+        if k == 135:
+            log.event("video_stop")
+        log.sample(t)
+    log.close()
+    track = read_flight_log(tmp_path / "flight.csv")
+    video = tmp_path / "VID_0001.MP4"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (160, 90))
+    rng = np.random.default_rng(2)
+    base = (rng.random((90, 160, 3)) * 200 + 20).astype(np.uint8)
+    for k in range(125):
+        img = np.roll(base, 2 * k, axis=1)
+        if 70 <= k < 80:  # 1 s blurred through
+            img = cv2.GaussianBlur(img, (15, 15), 6.0)
+        w.write(img)
+    w.release()
+    keys = select(video, track, tmp_path / "out", spacing_deg=8.0)
+    times = np.array([k.vehicle_time_s for k in keys])
+    assert times.min() >= 23.5 - 0.5 - 1e-6  # orbit_start 23.5 s, less the pad
+    assert times.max() <= 32.5 + 0.5 + 1e-6
+    assert not any(70 <= k.index < 80 for k in keys)
+    # 10 s on the orbit with the pads at 40 deg/s in 8-degree bins (50), 1 s of
+    # them blurred (5)
+    assert 42 <= len(keys) <= 46
