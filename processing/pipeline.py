@@ -79,7 +79,10 @@ class ProcessSettings:
     loop: int = 6  # frames matched across the orbit's seam
     min_registered: float = 0.5  # of the key frames, or the run fails
     estimate_clock: bool = True
-    crop_margin_m: float = 0.5
+    # the plot's boundary is placed by the drone's GPS, whose common error (1-2 m
+    # for a single-frequency receiver) shifts the whole map: crop wide enough to
+    # keep the plot's far rows however it falls
+    crop_margin_m: float = 2.0
     dense: DenseSettings = field(default_factory=DenseSettings)
     method: str = "auto"
 

@@ -5,6 +5,7 @@ and bad input refused with one line and no map."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import shutil
@@ -23,7 +24,7 @@ from sitl.orbit_video import OrbitVideo, make
 
 ROOT = Path(__file__).resolve().parents[2]
 PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
-OFFSET = (0.6, -0.4, 0.2)  # the GPS's common error, metres east, north, up
+OFFSET = (0.6, -1.3, 0.2)  # the GPS's common error, metres east, north, up
 # (no wander about it here: what a wandering GPS costs is the end-to-end test's)
 
 
@@ -126,6 +127,16 @@ def test_the_map_scores_against_the_truth(processed, survey, capsys):
     off = np.array(sc["common_offset_m"])
     assert np.linalg.norm(off - np.array(OFFSET[:2])) < 0.1
     assert sc["found"] >= 0.5 and sc["precision"] >= 0.5
+    # the GPS puts the plot 1.3 m south of where it is: the map still reaches both
+    # ends of the rows (the crop leaves room for the GPS's error)
+    az = np.radians(read_plot(PLOT).row_azimuth_deg)
+    along = np.array([np.sin(az), np.cos(az)])
+    truth = np.loadtxt(survey["truth_csv"], delimiter=",", skiprows=1, usecols=(2, 3))
+    with open(out / "plants.csv") as f:
+        rows = list(csv.DictReader(f))
+    det = np.array([[float(r["x"]), float(r["y"])] for r in rows]) - OFFSET[:2]
+    assert (det @ along).min() < (truth @ along).min() + 0.3
+    assert (det @ along).max() > (truth @ along).max() - 0.3
 
 
 def test_a_rerun_skips_every_stage_and_changes_nothing(processed, survey, capsys):
