@@ -37,7 +37,14 @@ MIN_PEAK = 0.1  # of the strong (90th percentile) maxima's density
 EPS_SPACINGS = 5.0  # DBSCAN reach, in median point spacings
 REACH = 0.35  # the cluster must come down to this share of the plant's height
 FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resolved
-CANOPY_UPPER = 0.5  # without stems: the density of the canopy above half its height
+# without stems: the density of the canopy above CANOPY_UPPER of its height, finer
+# than with stems (CANOPY_SIGMA_M), its maxima within the lean of a plant's top
+# from its row (LEAN_MAX_DEG at canopy height) and no closer than CANOPY_RADIUS of
+# half the seed spacing (the tops of neighbours leaning together come closer)
+CANOPY_UPPER = 0.3
+CANOPY_SIGMA_M = 0.015
+LEAN_MAX_DEG = 6.0
+CANOPY_RADIUS = 0.8
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -243,11 +250,20 @@ def _on_rows(peaks: np.ndarray, row_y: np.ndarray, tol: float, radius: float):
 def _canopy_maxima(p, row_y, tol, half, sl):
     """Where the cloud holds leaves but not stems (photogrammetry from altitude):
     maxima of the upper canopy's density (the plant is the mass of leaves round
-    its whorl), unvalidated; heights from a cylinder round each."""
+    its whorl), unvalidated; heights from a cylinder round each. A maximum is the
+    plant's top, which stands within its lean of the row: leaves of neighbours
+    lying across the row make maxima further out (measured on a video's cloud:
+    the true ones a median 2 cm from the row's line, the false ones 10 cm)."""
     upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
-    kept = _on_rows(maxima(upper[:, :2], 0.01, 0.02, half), row_y, tol, half)
+    lean = 0.01 + sl.canopy_m * np.tan(np.radians(LEAN_MAX_DEG))
+    kept = _on_rows(
+        maxima(upper[:, :2], 0.01, CANOPY_SIGMA_M, half),
+        row_y,
+        min(tol, lean),
+        CANOPY_RADIUS * half,
+    )
     plant_idx = np.flatnonzero(sl.plant_mask)
     tree = cKDTree(p[:, :2])
     measured, votes, members = [], [], []

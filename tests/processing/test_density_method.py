@@ -103,3 +103,27 @@ def test_auto_chooses_by_what_the_cloud_shows(tof_small, tmp_path, capsys):
     )
     assert rc == 0
     assert "auto: density" in capsys.readouterr().out
+
+
+def test_without_stems_a_maximum_must_stand_within_a_plant_lean_of_its_row():
+    """The canopy fallback takes a maximum for a plant's top only within the lean
+    of a top from its row (6 degrees at canopy height, plus 1 cm); a leaf of a
+    neighbour lying across the row 10 cm out is not a plant."""
+    from types import SimpleNamespace
+
+    from processing.localization.density_method import _canopy_maxima
+
+    rng = np.random.default_rng(0)
+
+    def blob(x, y, n=400):
+        return np.column_stack(
+            [rng.normal(x, 0.01, n), rng.normal(y, 0.01, n), rng.uniform(0.4, 0.7, n)]
+        )
+
+    # row at y = 0: tops at 4 cm (leaning) and 0 cm; a leaf mass at 10 cm
+    p = np.vstack([blob(0.0, 0.04), blob(0.4, 0.0), blob(0.8, 0.10)])
+    sl = SimpleNamespace(canopy_m=0.7, plant_mask=np.ones(len(p), bool))
+    measured, votes, members = _canopy_maxima(p, np.array([0.0]), 0.12, 0.09, sl)
+    xs = sorted(round(m.x_m, 1) for m in measured)
+    assert xs == [0.0, 0.4]
+    assert all(0.6 < m.height_m < 0.75 for m in measured)
