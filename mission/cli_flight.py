@@ -211,12 +211,16 @@ def cmd_plot(args, user_error) -> int:
     )
 
 
-def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 600.0):
+def newest_video(
+    sd_card: Path, since_epoch_s: float, stall_s: float = 120.0, cap_s: float = 3600.0
+):
     """The newest finished video (MP4/MOV) under DCIM/ written since the flight
     started. While the camera is still writing one (a hidden ``.NAME.part`` file
-    beside it) this waits for it, up to ``wait_s``."""
+    beside it) this waits for it, for as long as it grows (a large video can take
+    minutes to finish), but no more than ``stall_s`` after it stops growing."""
     t0 = time.monotonic()
-    deadline = t0 + wait_s
+    last_growth = t0
+    seen = None
     while True:
         dcim = sd_card / "DCIM"
         files = [p for p in dcim.rglob("*") if p.is_file()] if dcim.is_dir() else []
@@ -227,8 +231,13 @@ def newest_video(sd_card: Path, since_epoch_s: float, wait_s: float = 600.0):
             and not p.name.startswith(".")
             and p.stat().st_mtime >= since_epoch_s - 1
         ]
-        writing = any(p.name.startswith(".") and ".part" in p.name for p in files)
-        idle = not vids and not writing and time.monotonic() - t0 > 30.0
-        if (vids and not writing) or idle or time.monotonic() > deadline:
+        parts = [p for p in files if p.name.startswith(".") and ".part" in p.name]
+        now = time.monotonic()
+        state = tuple(sorted((p.name, p.stat().st_size) for p in parts))
+        if state != seen:
+            seen, last_growth = state, now
+        writing = bool(parts) and now - last_growth < stall_s
+        idle = not vids and not parts and now - t0 > 30.0
+        if (vids and not writing) or idle or not writing and parts or now - t0 > cap_s:
             return max(vids, key=lambda p: p.stat().st_mtime) if vids else None
         time.sleep(0.5)
