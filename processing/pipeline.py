@@ -72,6 +72,9 @@ class PlotInfo:
         return float(ring[:, 0].mean()), float(ring[:, 1].mean())
 
 
+PLANT_MARGIN_M = 0.5  # the dense cloud kept round the plants the sparse model shows
+
+
 @dataclass(frozen=True)
 class ProcessSettings:
     spacing_deg: float = 3.0  # key frames round the orbit
@@ -80,8 +83,8 @@ class ProcessSettings:
     min_registered: float = 0.5  # of the key frames, or the run fails
     estimate_clock: bool = True
     # the plot's boundary is placed by the drone's GPS, whose common error (1-2 m
-    # for a single-frequency receiver) shifts the whole map: crop wide enough to
-    # keep the plot's far rows however it falls
+    # for a single-frequency receiver) shifts the whole map: the plants are looked
+    # for this far round it (and the cloud cropped to where they are, see _crop)
     crop_margin_m: float = 2.0
     dense: DenseSettings = field(default_factory=DenseSettings)
     method: str = "auto"
@@ -300,6 +303,7 @@ def process(
             "raw_points": dc.raw_points,
             "pairs": dc.pairs,
             "crop": {
+                "polygon_en_m": np.round(crop.polygon_en_m, 3).tolist(),
                 "z_min_m": crop.z_min_m,
                 "z_max_m": crop.z_max_m,
                 "margin_m": crop.margin_m,
@@ -442,15 +446,23 @@ def _georegister(out: Path, fr: dict, rec: dict, track, origin, s) -> dict:
 
 
 def _crop(model_dir: Path, poly: np.ndarray, plot: PlotInfo, margin: float) -> Crop:
-    """The plot's polygon grown by the margin, from below the soil to above the
-    crop; the soil's height from the sparse points inside the plot."""
+    """Where the dense cloud is kept: the plants the sparse model found within the
+    plot polygon grown by ``margin`` (the GPS's error), with PLANT_MARGIN_M round
+    them; the polygon so grown where the sparse model shows no plants. From below
+    the soil to above the crop; the soil's height from the sparse points there."""
     import pycolmap
     from matplotlib.path import Path as MplPath
 
     r = pycolmap.Reconstruction(str(model_dir))
     xyz = np.array([p.xyz for p in r.points3D.values()])
-    inside = MplPath(poly).contains_points(xyz[:, :2]) if len(xyz) else []
-    if len(xyz) == 0 or not np.any(inside):
+    path = MplPath(poly)
+    inside = (
+        path.contains_points(xyz[:, :2], radius=2 * margin)
+        | path.contains_points(xyz[:, :2], radius=-2 * margin)
+        if len(xyz)
+        else np.zeros(0, bool)
+    )
+    if not np.any(inside):
         raise ProcessingError(
             f"{model_dir}: no reconstructed point lies on the plot: is it the "
             "right plot for this video?"
@@ -458,12 +470,13 @@ def _crop(model_dir: Path, poly: np.ndarray, plot: PlotInfo, margin: float) -> C
     z = xyz[inside, 2]
     soil = float(np.percentile(z, 5))
     top = float(np.percentile(z, 99.5))
-    return Crop(
-        poly,
-        margin,
-        soil - 0.5,
-        max(top, soil + plot.crop_height_m) + 0.5,
-    )
+    z_range = (soil - 0.5, max(top, soil + plot.crop_height_m) + 0.5)
+    tall = inside & (xyz[:, 2] > soil + 0.3 * plot.crop_height_m)
+    if tall.sum() < 50:
+        return Crop(poly, margin, *z_range)
+    lo, hi = np.percentile(xyz[tall, :2], [0.5, 99.5], axis=0)
+    box = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    return Crop(box, PLANT_MARGIN_M, *z_range)
 
 
 def _write_clouds(out: Path, xyz, rgb, origin) -> None:
