@@ -22,8 +22,9 @@ from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
 
 log = logging.getLogger("processing")
 MIN_POINTS = 2000
+MIN_COMB = 0.06  # a comb less clear than this is no rows
 TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
-CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
+CLEAR_COMB = 0.25  # a comb this clear needs no second look at the low canopy
 
 
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
@@ -69,21 +70,14 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
     with timer.stage("rows"):
         n = plane.normal
         e1, e2 = _plane_basis(n)
-        # the rows from a sample of the points above the soil, not of the whole
-        # cloud: a wide crop of bare ground round a plot would thin the plants in
-        # a whole-cloud sample and drown the rows' comb in its noise
-        h_all = plane.heights(xyz)
-        above = np.flatnonzero(
-            (h_all > 3 * plane.threshold) & (h_all < np.percentile(h_all, 99.9))
-        )
-        if len(above) < 300:
+        h = plane.heights(sample)
+        uv_all = np.column_stack([sample @ e1, sample @ e2])
+        keep = (h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))
+        if keep.sum() < 300:
             raise LocateError(
                 "no plants stand above the soil: the cloud looks like bare ground"
             )
-        if len(above) > cfg.fit_sample:
-            above = rng.choice(above, cfg.fit_sample, replace=False)
-        h = h_all[above]
-        uv = np.column_stack([xyz[above] @ e1, xyz[above] @ e2])
+        uv = uv_all[keep]
         span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
         if cfg.units == "auto":  # at least three rows, at most forty
             s_range = (span / 40, span / 2.2)
@@ -96,18 +90,26 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
                     f"{cfg.row_spacing_m} m: check --units or --row-spacing"
                 )
         # rows may show best low down, where stalks stand apart and a closed canopy
-        # does not fill the space between rows, or high up, where the plants' tops
-        # stand on the rows and the leaves between them are not (a video's cloud,
-        # with the stalks hidden): try all three, keep the clearest comb
+        # does not fill the space between rows: try both, keep the clearer comb
         rs = rows.find_rows(uv, s_range)
-        for part in (h < np.percentile(h, 50), h >= np.percentile(h, TOPS_PCT)):
-            if part.sum() > 1000 and (rs is None or rs.hough_contrast < CLEAR_COMB):
-                rs_part = rows.find_rows(uv[part], s_range, uv_count=uv)
-                if rs is None or (
-                    rs_part is not None and rs_part.hough_contrast > rs.hough_contrast
+        low = h[keep] < np.percentile(h[keep], 50)
+        if low.sum() > 1000 and (rs is None or rs.hough_contrast < CLEAR_COMB):
+            rs_low = rows.find_rows(uv[low], s_range, uv_count=uv)
+            if rs is None or (
+                rs_low is not None and rs_low.hough_contrast > rs.hough_contrast
+            ):
+                rs = rs_low
+        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
+            # last, the plants' tops: where the stalks are hidden (a video's cloud
+            # from the air), they stand on the rows and the leaves between are not
+            tops = h[keep] >= np.percentile(h[keep], TOPS_PCT)
+            if tops.sum() > 1000:
+                rs_tops = rows.find_rows(uv[tops], s_range, uv_count=uv)
+                if rs_tops is not None and (
+                    rs is None or rs_tops.hough_contrast > rs.hough_contrast
                 ):
-                    rs = rs_part
-        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < 0.06:
+                    rs = rs_tops
+        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"
             )
