@@ -24,6 +24,7 @@ log = logging.getLogger("processing")
 MIN_POINTS = 2000
 MIN_COMB = 0.06  # a comb less clear than this is no rows
 TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
+LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
 CLEAR_COMB = 0.25  # a comb this clear needs no second look at the low canopy
 
 
@@ -99,9 +100,15 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
                 rs_low is not None and rs_low.hough_contrast > rs.hough_contrast
             ):
                 rs = rs_low
-        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
-            # last, the plants' tops: where the stalks are hidden (a video's cloud
-            # from the air), they stand on the rows and the leaves between are not
+        # and the plants' tops, where the plants are short enough for their tops to
+        # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
+        # of the spacing) and the leaves between rows do not: a video's cloud from
+        # the air, with the stalks hidden, shows its rows there and nowhere else
+        canopy = np.percentile(h[keep], 95)
+        short = cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= (
+            s_range[0] + s_range[1]
+        ) / 2 / 7
+        if short and (rs is None or rs.hough_contrast < CLEAR_COMB):
             tops = h[keep] >= np.percentile(h[keep], TOPS_PCT)
             if tops.sum() > 1000:
                 rs_tops = rows.find_rows(uv[tops], s_range, uv_count=uv)
