@@ -3,8 +3,9 @@ a simulated early-season plot through MAVSDK, the simulated camera films it onto
 SD card, the video becomes the plant map, and `survey evaluate` scores the map
 against the SD card's truth after removing the GPS's common offset.
 
-What it prints is what the README reports; what it asserts is the floor measured
-here (the issue's targets, where not yet met, are in the README's known limits)."""
+What it prints is what the README reports; what it asserts is the issue's targets
+(the GPS's own offset aside: see below). The camera films 1920x1080: at 1280x720
+the plants' tops are too few pixels (85 % found in one flight)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
         "--sd-card",
         str(sd),
         "--frame-size",
-        "1280x720",
+        "1920x1080",
         "--fps",
         "10",
     )
@@ -50,7 +51,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
         ],
         capture_output=True,
         text=True,
-        timeout=1500,
+        timeout=3000,
     )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     s = json.loads((out / "summary.json").read_text())["survey"]
@@ -69,7 +70,7 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
             indent=1,
         )
     )
-    assert s["registered_fraction"] >= 0.9  # measured 0.94-0.95
+    assert s["registered_fraction"] >= 0.95  # measured 111/111 in two flights
     e = subprocess.run(
         [
             sys.executable,
@@ -91,10 +92,10 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path):
     sc = json.loads(e.stdout)
     print(json.dumps(sc, indent=1))
     # the simulator's GPS wanders 0.6 m per axis: its common error is under 1.5 m in
-    # about 96 % of flights (measured 0.78 and 1.37 m); 2 m keeps the test from
+    # about 96 % of flights (measured 1.39 and 1.07 m here); 2 m keeps the test from
     # failing on the GPS alone while still catching an offset processing adds
     assert sum(v * v for v in sc["common_offset_m"]) ** 0.5 <= 2.0
-    # measured at 1280x720: found 76.3 %, precision 91.0 %, stem error 3.97 cm; the
-    # issue's 92 % found is not reached yet (README, "Processing accuracy")
-    assert sc["found"] >= 0.65 and sc["precision"] >= 0.8
+    # the issue's targets; measured at 1920x1080 in two flights (seeds 0 and 1):
+    # found 97.8 %, 97.8 %; precision 94.8 %, 93.8 %; stem error 3.35, 3.19 cm
+    assert sc["found"] >= 0.92 and sc["precision"] >= 0.90
     assert sc["stem_error_mean_cm"] <= 5.0
