@@ -451,17 +451,10 @@ def _crop(model_dir: Path, poly: np.ndarray, plot: PlotInfo, margin: float) -> C
     them; the polygon so grown where the sparse model shows no plants. From below
     the soil to above the crop; the soil's height from the sparse points there."""
     import pycolmap
-    from matplotlib.path import Path as MplPath
 
     r = pycolmap.Reconstruction(str(model_dir))
-    xyz = np.array([p.xyz for p in r.points3D.values()])
-    path = MplPath(poly)
-    inside = (
-        path.contains_points(xyz[:, :2], radius=2 * margin)
-        | path.contains_points(xyz[:, :2], radius=-2 * margin)
-        if len(xyz)
-        else np.zeros(0, bool)
-    )
+    xyz = np.array([p.xyz for p in r.points3D.values()]).reshape(-1, 3)
+    inside = Crop(poly, margin, -np.inf, np.inf).contains(xyz)
     if not np.any(inside):
         raise ProcessingError(
             f"{model_dir}: no reconstructed point lies on the plot: is it the "

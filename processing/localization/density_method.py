@@ -39,11 +39,11 @@ REACH = 0.35  # the cluster must come down to this share of the plant's height
 FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resolved
 # without stems: the density of the canopy above CANOPY_UPPER of its height, finer
 # than with stems (CANOPY_SIGMA_M), its maxima within the lean of a plant's top
-# from its row (LEAN_MAX_DEG at canopy height) and no closer than CANOPY_RADIUS of
-# half the seed spacing (the tops of neighbours leaning together come closer)
+# from its row (voting_method.LEAN_DEG at canopy height) and no closer than
+# CANOPY_RADIUS of half the seed spacing (the tops of neighbours leaning together
+# come closer)
 CANOPY_UPPER = 0.3
 CANOPY_SIGMA_M = 0.015
-LEAN_MAX_DEG = 6.0
 CANOPY_RADIUS = 0.8
 
 
@@ -257,7 +257,7 @@ def _canopy_maxima(p, row_y, tol, half, sl):
     upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
-    lean = 0.01 + sl.canopy_m * np.tan(np.radians(LEAN_MAX_DEG))
+    lean = 0.01 + sl.canopy_m * np.tan(np.radians(vm.LEAN_DEG))
     kept = _on_rows(
         maxima(upper[:, :2], 0.01, CANOPY_SIGMA_M, half),
         row_y,

@@ -25,7 +25,7 @@ MIN_POINTS = 2000
 MIN_COMB = 0.06  # a comb less clear than this is no rows
 TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
 LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
-CLEAR_COMB = 0.25  # a comb this clear needs no second look at the low canopy
+CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
 
 
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
@@ -64,6 +64,18 @@ def _units_note(units_per_m: float, given: str) -> str:
     return f"dimensionless: {units_per_m:.4g} units per metre ({100 / units_per_m:.4g} cm per unit)"
 
 
+def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
+    """``rs``, or the rows of the points in ``part`` where their comb is clearer;
+    looked for only while ``rs`` is unclear (under CLEAR_COMB) and ``part`` holds
+    over 1000 points."""
+    if part.sum() <= 1000 or (rs is not None and rs.hough_contrast >= CLEAR_COMB):
+        return rs
+    other = rows.find_rows(uv[part], s_range, uv_count=uv)
+    if other is not None and (rs is None or other.hough_contrast > rs.hough_contrast):
+        return other
+    return rs
+
+
 def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
     sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
     with timer.stage("ground"):
@@ -92,30 +104,17 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
                 )
         # rows may show best low down, where stalks stand apart and a closed canopy
         # does not fill the space between rows: try both, keep the clearer comb
+        hk = h[keep]
         rs = rows.find_rows(uv, s_range)
-        low = h[keep] < np.percentile(h[keep], 50)
-        if low.sum() > 1000 and (rs is None or rs.hough_contrast < CLEAR_COMB):
-            rs_low = rows.find_rows(uv[low], s_range, uv_count=uv)
-            if rs is None or (
-                rs_low is not None and rs_low.hough_contrast > rs.hough_contrast
-            ):
-                rs = rs_low
+        rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
         # and the plants' tops, where the plants are short enough for their tops to
         # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
         # of the spacing) and the leaves between rows do not: a video's cloud from
         # the air, with the stalks hidden, shows its rows there and nowhere else
-        canopy = np.percentile(h[keep], 95)
-        short = cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= (
-            s_range[0] + s_range[1]
-        ) / 2 / 7
-        if short and (rs is None or rs.hough_contrast < CLEAR_COMB):
-            tops = h[keep] >= np.percentile(h[keep], TOPS_PCT)
-            if tops.sum() > 1000:
-                rs_tops = rows.find_rows(uv[tops], s_range, uv_count=uv)
-                if rs_tops is not None and (
-                    rs is None or rs_tops.hough_contrast > rs.hough_contrast
-                ):
-                    rs = rs_tops
+        canopy = np.percentile(hk, 95)
+        spacing = (s_range[0] + s_range[1]) / 2
+        if cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7:
+            rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
         if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"
