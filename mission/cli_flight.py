@@ -238,6 +238,6 @@ def newest_video(
             seen, last_growth = state, now
         writing = bool(parts) and now - last_growth < stall_s
         idle = not vids and not parts and now - t0 > 30.0
-        if (vids and not writing) or idle or not writing and parts or now - t0 > cap_s:
+        if (vids or parts) and not writing or idle or now - t0 > cap_s:
             return max(vids, key=lambda p: p.stat().st_mtime) if vids else None
         time.sleep(0.5)
