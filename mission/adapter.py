@@ -82,6 +82,8 @@ class Telemetry:
     camera_start_ms: int | None = None
     mission_total: int = 0
     texts: list[str] = field(default_factory=list)
+    # each text's severity as MAVSDK orders it (0 DEBUG ... 3 WARNING ... 7 EMERGENCY)
+    text_levels: list[int] = field(default_factory=list)
 
 
 class Vehicle:
@@ -94,14 +96,15 @@ class Vehicle:
         self.direct = MavlinkDirectAsync(system)
         self.t = Telemetry()
         self.autopilot = "unknown"
+        self.sysid = 245  # ours, as the vehicle sees our heartbeats
         self._tasks: list[asyncio.Task] = []
 
     @classmethod
     async def connect(cls, url: str, timeout_s: float = 30.0) -> Vehicle:
         check_url(url)
-        m = Mavsdk(
-            Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        )
+        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        sysid = int(cfg.system_id)  # MAVSDK's ground station: 245
+        m = Mavsdk(cfg)
         try:
             await m.add_any_connection(url)
         except Exception as e:
@@ -114,6 +117,7 @@ class Vehicle:
                 f"--connect {url}: no vehicle answered within {timeout_s:g} s"
             )
         v = cls(m, system, url)
+        v.sysid = sysid
         v.autopilot = (await system.autopilot_type()).name.lower()
         if "ardupilot" in v.autopilot:
             v.autopilot = "ardupilot"
@@ -270,6 +274,7 @@ class Vehicle:
 
     async def _texts(self):
         async for s in self.telemetry.subscribe_status_text():
+            self.t.text_levels.append(int(s.type.value))
             self.t.texts.append(s.text)
 
     async def _progress(self):
@@ -294,41 +299,71 @@ class Vehicle:
         fence_radius_m: float | None = None,
         centre=None,
         rally=None,
-    ) -> None:
+    ) -> dict[str, str]:
+        """Upload the mission (a refusal raises), then the geofence and the rally
+        point, which a vehicle may lack; returns what the vehicle said of each
+        ("accepted" or its refusal) for the log."""
         raw = [_raw(k, it, 0) for k, it in enumerate(items)]
         await self._do("mission upload", self.mission.upload_mission(raw), 60.0)
+        said = {"mission": "accepted"}
+        extras = []
         if fence_radius_m is not None and centre is not None:
             fence = Item(
                 FENCE_CIRCLE_INCLUSION, 5, (fence_radius_m, 0, 0, 0), *centre, 0.0
             )
-            try:
-                await self._do(
-                    "geofence upload", self.mission.upload_geofence([_raw(0, fence, 1)])
-                )
-            except VehicleRefused:
-                pass  # a vehicle without geofence support still flies the plan
+            extras.append(("geofence", self.mission.upload_geofence, _raw(0, fence, 1)))
         if rally is not None:
             pt = Item(RALLY_POINT, 3, (0, 0, 0, 0), *rally)
+            extras.append(("rally", self.mission.upload_rally_points, _raw(0, pt, 2)))
+        for what, call, item in extras:
             try:
-                await self._do(
-                    "rally upload", self.mission.upload_rally_points([_raw(0, pt, 2)])
-                )
-            except VehicleRefused:
-                pass
+                await self._do(f"{what} upload", call([item]))
+                said[what] = "accepted"
+            except VehicleRefused as e:
+                # a vehicle without geofence or rally support still flies the plan
+                said[what] = str(e)
+        return said
 
-    async def set_param(self, name: str, value: float) -> bool:
-        """Set a parameter whichever its type (a float, or an integer as ArduPilot
-        keeps RTL_ALT); False when the vehicle has no such parameter."""
-        for call, v in (
-            (self.param.set_param_float, float(value)),
-            (self.param.set_param_int, int(round(value))),
+    async def param_type(self, name: str) -> str | None:
+        """ "int" or "float", as the vehicle reports the parameter; None when it has
+        no such parameter (MAVSDK answers WRONG_TYPE for the other getter)."""
+        for kind, call in (
+            ("float", self.param.get_param_float),
+            ("int", self.param.get_param_int),
         ):
             try:
-                await asyncio.wait_for(call(name, v), 5.0)
-                return True
+                await asyncio.wait_for(call(name), 5.0)
+                return kind
             except Exception:
                 continue
-        return False
+        return None
+
+    async def get_param(self, name: str) -> float | None:
+        """A parameter's value whichever its type; None when there is none."""
+        for call in (self.param.get_param_float, self.param.get_param_int):
+            try:
+                return float(await asyncio.wait_for(call(name), 5.0))
+            except Exception:
+                continue
+        return None
+
+    async def set_param(self, name: str, value: float) -> bool:
+        """Set a parameter in the type the vehicle reports for it (ArduPilot keeps
+        RTL_ALT as an INT32, PX4 RTL_RETURN_ALT as a REAL32); False when the vehicle
+        has no such parameter or refuses the value."""
+        kind = await self.param_type(name)
+        if kind is None:
+            return False
+        call, v = (
+            (self.param.set_param_int, int(round(value)))
+            if kind == "int"
+            else (self.param.set_param_float, float(value))
+        )
+        try:
+            await asyncio.wait_for(call(name, v), 5.0)
+            return True
+        except Exception:
+            return False
 
     async def arm(self):
         await self._do("arm", self.action.arm())

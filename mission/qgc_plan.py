@@ -82,14 +82,21 @@ def mission_items(plan: OrbitPlan) -> list[Item]:
 
 
 def for_autopilot(items: list[Item], autopilot: str, home_lat_lon_deg) -> list[Item]:
-    """ArduPilot treats item 0 as home: give it one; PX4 flies item 0."""
+    """ArduPilot treats item 0 as home: give it one; PX4 flies item 0. ArduPilot
+    takes NaN ("no change") only in param 4 of a navigation command (its
+    AP_Mission::sanity_check_params; anything else is MAV_MISSION_INVALID_PARAMn):
+    the gimbal's yaw and rates become 0 (yaw straight ahead, where the nose
+    already points at the ROI; no rate target)."""
     if autopilot.lower() != "ardupilot":
         return list(items)
     home = Item(NAV_WAYPOINT, 0, (0.0, 0.0, 0.0, 0.0), *home_lat_lon_deg, 0.0, "home")
-    fixed = [
-        replace(i, lat_deg=0.0, lon_deg=0.0) if i.command == NAV_TAKEOFF else i
-        for i in items
-    ]
+    fixed = []
+    for i in items:
+        if i.command == NAV_TAKEOFF:
+            i = replace(i, lat_deg=0.0, lon_deg=0.0)
+        if i.command == DO_GIMBAL_PITCHYAW:
+            i = replace(i, params=tuple(0.0 if math.isnan(v) else v for v in i.params))
+        fixed.append(i)
     return [home, *fixed]
 
 

@@ -38,6 +38,8 @@ from mission.qgc_plan import for_autopilot, mission_items, write_plan
 EXIT_OK, EXIT_USER, EXIT_ABORTED = 0, 2, 3
 MAX_LAUNCH_DISTANCE_M = 1000.0
 AIRBORNE_MODES = ("RETURN_TO_LAUNCH", "LAND")
+WARNING = 3  # MAVSDK's StatusTextType.WARNING; higher is more severe
+FAULT_WORDS = ("failsafe", "battery", "gps", "ekf")
 SAID = {
     "takeoff": "took off",
     "video_start": "video recording",
@@ -107,6 +109,7 @@ class Survey:
         self.v = await Vehicle.connect(self.opts.url, self.opts.connect_timeout_s)
         self.say(f"connected: {self.v.autopilot} autopilot on {self.opts.url}")
         info = await self.v.camera_information()
+        self._no_camera = info is None
         if info is not None:
             try:
                 self.cam = from_camera_information(info, self.cam.fps)
@@ -128,6 +131,14 @@ class Survey:
         try:
             self.v.start_streams(self._on_sample)
             await self.v.request_telemetry()
+            if self._no_camera:
+                # ArduPilot without a camera passes VIDEO_START/STOP_CAPTURE items
+                # and films nothing; an external camera may still record
+                self.log.event("camera:none")
+                self.say(
+                    "no camera on the vehicle: its video items pass without "
+                    "recording (film with a camera of its own, or use the SD card)"
+                )
             plan = await self._preflight()
             items = for_autopilot(
                 mission_items(plan), self.v.autopilot, plan.home_lat_lon_deg
@@ -254,6 +265,7 @@ class Survey:
         # return at the orbit's altitude, not the autopilot's default (PX4: 60 m)
         if v.autopilot == "ardupilot":
             ok = await v.set_param("RTL_ALT", plan.alt_m * 100.0)  # cm
+            await self._gcs_failsafe_check()
         else:
             ok = await v.set_param("RTL_RETURN_ALT", plan.alt_m)
             await v.set_param("MIS_TAKEOFF_ALT", plan.alt_m)
@@ -262,13 +274,39 @@ class Survey:
             if ok
             else "the vehicle keeps its own return altitude (parameter not set)"
         )
-        await v.upload(
+        said = await v.upload(
             items,
             plan.fence_radius_m,
             plan.centre_lat_lon_deg,
             (*plan.home_lat_lon_deg, plan.alt_m),
         )
-        self.say(f"uploaded {len(items)} mission items, geofence and rally point")
+        took = [k for k in ("geofence", "rally") if said.get(k) == "accepted"]
+        self.say(
+            f"uploaded {len(items)} mission items" + "".join(f", {k}" for k in took)
+        )
+        for k in ("geofence", "rally"):
+            if k in said and said[k] != "accepted":
+                self.say(f"{said[k]}; flying without it")
+                self.log.event(f"no_{k}")
+
+    async def _gcs_failsafe_check(self) -> None:
+        """ArduCopter's GCS failsafe watches only the heartbeats of MAV_GCS_SYSID
+        (SYSID_MYGCS before 4.7): say so when it is on but watches another ground
+        station, since then a lost link to us is never noticed by the vehicle."""
+        v = self.v
+        if not await v.get_param("FS_GCS_ENABLE"):
+            self.say("the vehicle's GCS failsafe is off (FS_GCS_ENABLE 0)")
+            return
+        gcs = await v.get_param("MAV_GCS_SYSID")
+        if gcs is None:
+            gcs = await v.get_param("SYSID_MYGCS")
+        if gcs is not None and int(gcs) != v.sysid:
+            self.say(
+                f"warning: the vehicle's GCS failsafe watches system {int(gcs)}, "
+                f"not this ground station ({v.sysid}): set MAV_GCS_SYSID {v.sysid} "
+                "for it to act when this link is lost"
+            )
+            self.log.event("gcs_failsafe_elsewhere")
 
     # --- in the air -------------------------------------------------------------------
 
@@ -412,10 +450,14 @@ class Survey:
                 )
 
     def _texts(self, w: Watch, t: Telemetry) -> None:
-        for text in t.texts[w.texts_seen :]:
+        for k in range(w.texts_seen, len(t.texts)):
+            text = t.texts[k]
             self.say(f"vehicle: {text}")
             low = text.lower()
-            if "failsafe" in low or "battery" in low or "gps" in low:
+            # a warning or worse about a failsafe, the battery or the GPS is a
+            # fault; "EKF3 IMU0 is using GPS" (INFO) is not
+            level = t.text_levels[k] if k < len(t.text_levels) else WARNING
+            if level >= WARNING and any(w_ in low for w_ in FAULT_WORDS):
                 self.log.event("fault:" + _slug(text))
         w.texts_seen = len(t.texts)
 

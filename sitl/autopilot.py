@@ -19,7 +19,7 @@ from sitl import protocol as pr
 from sitl.commands import A, VehicleStatus
 from sitl.faults import Faults
 from sitl.handlers import GroundMessages
-from sitl.missions import MissionStore
+from sitl.missions import MissionStore, ardupilot_item_check
 from sitl.navigator import Event, Navigator
 from sitl.params import Parameters
 from sitl.physics import MulticopterLimits, Setpoint, VehicleState, power_w, step
@@ -77,7 +77,10 @@ class Autopilot(GroundMessages):
         )
         self._base_gust = cfg.gust_ms
         self.gps = Gps(sigma_m=cfg.gps_sigma_m, seed=cfg.seed)
-        self.store = MissionStore(fail_uploads=cfg.faults.upload_fails)
+        self.store = MissionStore(
+            fail_uploads=cfg.faults.upload_fails,
+            item_check=ardupilot_item_check if self.ardupilot else None,
+        )
         self.nav = Navigator(self.params, self.store, cfg.home)
         self.streams = Streams()
         if self.ardupilot:  # silent but for its heartbeat until a client asks

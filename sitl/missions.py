@@ -7,6 +7,8 @@ retries live in the runner, which re-sends ``pending()`` when the client goes qu
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mav
@@ -17,6 +19,27 @@ TYPES = (
     mav.MAV_MISSION_TYPE_RALLY,
 )
 MAX_ITEMS = 500
+# ArduPilot's AP_Mission::sanity_check_params: NaN may stand only in param 4 of these
+# navigation commands (WAYPOINT, LAND, TAKEOFF, VTOL_TAKEOFF, VTOL_LAND); any other
+# NaN, or an infinity anywhere, is refused with MAV_MISSION_INVALID_PARAMn
+_NAN_PARAM4_OK = (16, 21, 22, 84, 85)
+_INVALID_PARAM = (
+    mav.MAV_MISSION_INVALID_PARAM1,
+    mav.MAV_MISSION_INVALID_PARAM2,
+    mav.MAV_MISSION_INVALID_PARAM3,
+    mav.MAV_MISSION_INVALID_PARAM4,
+)
+
+
+def ardupilot_item_check(m) -> int:
+    """MAV_MISSION_ACCEPTED, or the MAV_MISSION_INVALID_PARAMn ArduPilot answers
+    for this MISSION_ITEM_INT (mission items only; fence and rally carry no NaN)."""
+    for k in range(4):
+        v = getattr(m, f"param{k + 1}")
+        nan_ok = k == 3 and m.command in _NAN_PARAM4_OK
+        if math.isinf(v) or (math.isnan(v) and not nan_ok):
+            return _INVALID_PARAM[k]
+    return mav.MAV_MISSION_ACCEPTED
 
 
 @dataclass(frozen=True)
@@ -92,6 +115,9 @@ class MissionStore:
     plans: dict[int, list[Item]] = field(default_factory=lambda: {t: [] for t in TYPES})
     current_seq: int = 0
     fail_uploads: bool = False  # the `mission-upload-fail` fault
+    # each received item's verdict (MAV_MISSION_ACCEPTED or a MAV_MISSION_RESULT);
+    # the ArduCopter personality checks as ArduPilot does, PX4 takes them all
+    item_check: Callable[[object], int] | None = None
     state: int = (
         mav.MISSION_STATE_NOT_STARTED
     )  # of the mission, as the navigator runs it
@@ -188,6 +214,11 @@ class MissionStore:
         expected = len(up.items)
         if m.seq != expected:  # a duplicate or a skip: ask again for the one we need
             return [self._request(expected)]
+        verdict = self.item_check(m) if self.item_check else mav.MAV_MISSION_ACCEPTED
+        if verdict != mav.MAV_MISSION_ACCEPTED:
+            # the upload ends there and the plan on board stays as it was
+            self._upload = None
+            return [self._ack(sender, verdict, up.mission_type)]
         up.items.append(Item.from_message(m))
         if len(up.items) < up.count:
             return [self._request(len(up.items))]

@@ -106,6 +106,32 @@ def test_mission_is_the_portable_ring_with_roi_and_video():
     assert for_autopilot(items, "px4", plan.home_lat_lon_deg) == items
 
 
+def test_ardupilot_mission_passes_its_parameter_check():
+    """ArduPilot lets NaN stand only in param 4 of a navigation command: the
+    portable mission has NaN elsewhere (the gimbal's yaw and rates) and is refused
+    by the simulator's ArduCopter check; the ArduPilot version passes whole, with
+    the gimbal still pitched."""
+    from sitl.missions import ardupilot_item_check
+
+    plan = plan_orbit(read_plot(EXAMPLE), camera("sitl"), vehicle("sitl"))
+    items = mission_items(plan)
+
+    def verdicts(its):
+        return [
+            ardupilot_item_check(
+                type("M", (), {"command": i.command, **dict(zip(P, i.params))})
+            )
+            for i in its
+        ]
+
+    P = ("param1", "param2", "param3", "param4")
+    assert 7 in verdicts(items)  # MAV_MISSION_INVALID_PARAM2: the gimbal item
+    ardu = for_autopilot(items, "ardupilot", plan.home_lat_lon_deg)
+    assert set(verdicts(ardu)) == {0}
+    gimbal = next(i for i in ardu if i.command == 1000)
+    assert gimbal.params[0] == pytest.approx(plan.gimbal_pitch_deg)
+
+
 def test_plan_file_loads_in_mavsdk_importer(tmp_path, sitl_vehicle):
     """QGroundControl's format, as MAVSDK's own importer reads it: the same items,
     the fence circle and the rally point; and the vehicle takes what it imported."""

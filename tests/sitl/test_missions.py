@@ -89,3 +89,25 @@ def test_upload_fault_refuses_the_plan():
     store = MissionStore(fail_uploads=True)
     (ack,) = upload(store, items(2))
     assert ack.type == mav.MAV_MISSION_ERROR and download(store) == []
+
+
+def test_ardupilot_check_refuses_a_nan_where_arducopter_does():
+    """The ArduCopter personality's upload stops at the first item ArduPilot's
+    mission check refuses, with its MAV_MISSION_INVALID_PARAMn, and keeps the plan
+    on board; NaN yaw on a waypoint passes; PX4's store takes both."""
+    from dataclasses import replace
+
+    from sitl.missions import ardupilot_item_check
+
+    good = items(3)
+    store = MissionStore(item_check=ardupilot_item_check)
+    assert upload(store, good)[0].type == mav.MAV_MISSION_ACCEPTED
+    nan = float("nan")
+    bad = [*good[:2], replace(good[2], command=1000, param2=nan, param3=nan)]
+    r = upload(store, bad)
+    assert r[0].get_type() == "MISSION_ACK"
+    assert r[0].type == mav.MAV_MISSION_INVALID_PARAM2
+    assert store.mission == good  # the plan on board stays as it was
+    inf = [*good[:2], replace(good[2], param1=float("inf"))]
+    assert upload(store, inf)[0].type == mav.MAV_MISSION_INVALID_PARAM1
+    assert upload(MissionStore(), bad)[0].type == mav.MAV_MISSION_ACCEPTED
