@@ -31,6 +31,12 @@ class FieldSpec:
     lateral_sd_m: float = 0.008  # a plant's deviation from its row line
     lean_deg_max: float = 8.0
     leaf_length_factor: float = 0.75  # leaf length / plant height
+    leaf_count: tuple[int, int] | None = None  # None: one leaf per 6.5 cm of height
+    leaf_rise_deg: tuple[float, float] = (35.0, 65.0)  # leaf angle over the horizon
+    leaf_droop: tuple[float, float] = (0.8, 1.5)  # how hard a leaf arches back down
+    # where leaves point: "across" the row (maize's two ranks turned to the light),
+    # "along" it, or "fan" (every leaf its own azimuth)
+    leaf_azimuth: str = "across"
     weeds_per_m2: float = 0.0
     ridge_amplitude_m: float = 0.015  # tillage ridges along the rows
     roughness_m: float = 0.008
@@ -41,10 +47,18 @@ class FieldSpec:
     n_points: int = 1_000_000
     soil_fraction: float = 0.7
     stalk_visibility: float = 0.25  # fraction of the stalk surface reconstructed
+    stalk_hidden_below_m: float = 0.0  # stalk lost below this height (SfM, canopy shade)
+    stalk_patch_rate: float = 0.0  # chance per plant that its stalk shows only patches
     plant_hole_rate: float = 0.3  # chance per plant part of a missing patch
     noise_m: float = 0.004
     outlier_fraction: float = 0.005
     blob_count: int = 6  # floating clusters of outliers
+    # ToF-like sensing: noise along the view ray and flying pixels at edges, from a
+    # sensor looking down at 45 degrees across the rows
+    range_noise_m: float = 0.0
+    flying_pixel_fraction: float = 0.0
+    soil_cut_m: float | None = None  # every point below this height over the soil removed
+    edge_crop_m: float = 0.0  # the cloud cut this far into the rows' ends (partial rows)
     # --- the cloud's own frame ---
     units_per_m: float = 1.0  # 1 for metric, else SfM scale
     rotation_rad: float = 0.0  # about the up axis
@@ -299,7 +313,10 @@ def make_field(spec: FieldSpec) -> Field:
                     np.tan(lean) * np.cos(lean_dir),
                     np.tan(lean) * np.sin(lean_dir),
                 ),
-                leaf_azimuth_rad=float(np.pi / 2 + rng.normal(0, 0.6)),
+                leaf_azimuth_rad=float(
+                    {"across": np.pi / 2, "along": 0.0}.get(spec.leaf_azimuth, 0.0)
+                    + rng.normal(0, 0.6)
+                ),
                 double_of=p["double_of"],
             )
         )

@@ -71,10 +71,15 @@ def _sample_plant(p: Plant, n: int, fld: Field, rng) -> tuple[np.ndarray, np.nda
     # stalk: a leaning, tapering cylinder, barely reconstructed
     n_stalk = int(n * 0.12 * spec.stalk_visibility / 0.25)
     u = rng.random(n_stalk)
-    u = u[
-        (rng.random(n_stalk) < occl + (1 - occl) * u)
-        & _keep_with_gaps(u, rng, spec.plant_hole_rate)
-    ]
+    keep = (rng.random(n_stalk) < occl + (1 - occl) * u) & _keep_with_gaps(
+        u, rng, spec.plant_hole_rate
+    )
+    keep &= u * 0.92 * h >= spec.stalk_hidden_below_m
+    if spec.stalk_patch_rate and rng.random() < spec.stalk_patch_rate:
+        # only a few short stretches of this stalk were reconstructed
+        starts = rng.uniform(0, 1, 3)
+        keep &= np.any(np.abs(u[:, None] - starts[None, :]) < 0.06, axis=1)
+    u = u[keep]
     z = u * 0.92 * h
     th = rng.uniform(0, 2 * np.pi, u.size)
     r = p.stalk_diameter_m / 2 * (1 - 0.4 * u)
@@ -99,19 +104,25 @@ def _sample_plant(p: Plant, n: int, fld: Field, rng) -> tuple[np.ndarray, np.nda
     parts_rgb.append(_shade(LEAF_RGB * 1.1, n_top, rng, 0.12))
 
     # leaves: alternate sides, rise from their node then arch and droop
-    n_leaves = int(np.clip(round(h / 0.065), 3, 13))
+    if spec.leaf_count is None:
+        n_leaves = int(np.clip(round(h / 0.065), 3, 13))
+    else:
+        n_leaves = int(rng.integers(spec.leaf_count[0], spec.leaf_count[1] + 1))
     n_leaf_pts = max(n - n_stalk - n_top, 0)
     weights = np.sin(np.pi * (np.arange(n_leaves) + 1) / (n_leaves + 1)) + 0.3
     counts = rng.multinomial(n_leaf_pts, weights / weights.sum())
     width_max = float(np.clip(0.07 * np.sqrt(h / 0.8), 0.015, 0.08))
     for i, m in enumerate(counts):
         node = h * (0.08 + 0.72 * i / max(n_leaves - 1, 1))
-        az = p.leaf_azimuth_rad + i * np.pi + rng.normal(0, 0.35)
+        if spec.leaf_azimuth == "fan":
+            az = rng.uniform(0, 2 * np.pi)
+        else:
+            az = p.leaf_azimuth_rad + i * np.pi + rng.normal(0, 0.35)
         length = (
             spec.leaf_length_factor * h * (0.55 + 0.45 * weights[i] / weights.max())
         )
-        rise = np.radians(rng.uniform(35, 65))
-        droop = np.sin(rise) * rng.uniform(0.8, 1.5)
+        rise = np.radians(rng.uniform(*spec.leaf_rise_deg))
+        droop = np.sin(rise) * rng.uniform(*spec.leaf_droop)
         peak = length * np.sin(rise) ** 2 / (4 * droop)
         if node + peak > h - 0.02:  # a leaf never overtops its plant
             length *= max(h - 0.02 - node, 0.01) / peak
@@ -213,6 +224,39 @@ def _sample_outliers(fld: Field, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return xyz, np.clip(rgb, 0, 255)
 
 
+def _crop_x(fld: Field) -> tuple[float, float]:
+    """The cloud's extent along the rows: the soil's, or cut into the rows' ends."""
+    x0, x1 = fld.extent_m[:2]
+    if fld.spec.edge_crop_m <= 0:
+        return x0, x1
+    xs = np.array([p.base_xyz_m[0] for p in fld.plants])
+    c = fld.spec.edge_crop_m
+    return float(xs.min() + c), float(xs.max() - c)
+
+
+def _tof_effects(fld: Field, xyz, rgb, n_plant: int, rng):
+    """Range noise along the view ray, and flying pixels: points smeared from a
+    plant's edge towards the background behind it along the ray."""
+    spec = fld.spec
+    if not (spec.range_noise_m or spec.flying_pixel_fraction):
+        return xyz, rgb
+    # the sensor looks down at 45 degrees across the rows (+y), as a robot's
+    # camera between two rows does
+    ray = np.array([0.0, np.sqrt(0.5), -np.sqrt(0.5)])
+    if spec.range_noise_m:
+        xyz = xyz + rng.normal(0, spec.range_noise_m, (len(xyz), 1)) * ray
+    k = int(spec.flying_pixel_fraction * len(xyz))
+    if k and n_plant:
+        src = rng.integers(0, n_plant, k)
+        p = xyz[src]
+        depth = np.maximum(p[:, 2] - fld.ground.height(p[:, 0], p[:, 1]), 0.0)
+        t = rng.random(k) * depth / np.sqrt(0.5)  # anywhere down to the soil behind
+        fly = p + t[:, None] * ray
+        xyz = np.concatenate([xyz, fly])
+        rgb = np.concatenate([rgb, rgb[src]])
+    return xyz, rgb
+
+
 def sample_cloud(fld: Field) -> SampledCloud:
     """Sample the field's cloud, transform it into the cloud frame, shuffle it."""
     spec = fld.spec
@@ -237,13 +281,23 @@ def sample_cloud(fld: Field) -> SampledCloud:
         xyz, rgb = sampler(fld, n, rng)
         xyz_parts.append(xyz)
         rgb_parts.append(rgb)
+    n_plant_pts = sum(len(x) for x in xyz_parts[: len(fld.plants)])
     xyz = np.concatenate(xyz_parts)
     rgb = np.concatenate(rgb_parts).astype(np.uint8)
+    xyz, rgb = _tof_effects(fld, xyz, rgb, n_plant_pts, rng)
+    keep = np.ones(len(xyz), dtype=bool)
+    if spec.soil_cut_m is not None:  # a cropped or TLS cloud: the soil taken away
+        keep &= xyz[:, 2] - fld.ground.height(xyz[:, 0], xyz[:, 1]) > spec.soil_cut_m
+    x_lo, x_hi = _crop_x(fld)
+    keep &= (xyz[:, 0] >= x_lo) & (xyz[:, 0] <= x_hi)
+    xyz, rgb = xyz[keep], rgb[keep]
     order = rng.permutation(len(xyz))
     m = plot_to_cloud_matrix(fld)
     xyz = xyz[order] @ m[:3, :3].T + m[:3, 3]
     truth = []
     for p in fld.plants:
+        if not x_lo <= p.base_xyz_m[0] <= x_hi:
+            continue  # cut off with the plot's edge
         b = m[:3, :3] @ np.array(p.base_xyz_m) + m[:3, 3]
         truth.append(
             {

@@ -34,6 +34,7 @@ class LocateConfig:
     )
     adaptive_row_tolerance: bool = True
     validate_stems: bool = True  # a plant needs stem evidence near the soil
+    row_prior: bool = True  # each row's plants chosen with the planter's spacing as prior
     # --- fitting ---
     fit_sample: int = (
         200_000  # points used for the ground plane and the Hough transform
@@ -73,5 +74,6 @@ PRESETS: dict[str, LocateConfig] = {
         refine_positions=False,
         adaptive_row_tolerance=False,
         validate_stems=False,
+        row_prior=False,
     ),
 }

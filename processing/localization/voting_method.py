@@ -16,7 +16,15 @@ import numpy as np
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
-from processing.localization import ground, rows, soil, stems, validate, voting
+from processing.localization import (
+    ground,
+    rows,
+    rowdp,
+    soil,
+    stems,
+    validate,
+    voting,
+)
 from processing.localization.config import UNITS_PER_M, LocateConfig
 from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
 
@@ -342,8 +350,20 @@ def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: Locate
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
+    if cfg.row_prior and ok.any():
+        ok, reasons["row_prior"] = _row_prior(xy_stem, votes, ok, row_y, cfg)
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
+
+
+def _row_prior(xy, votes, ok, row_y, cfg: LocateConfig):
+    """Keep, row by row, the plants the planter's spacing makes likely (rowdp)."""
+    idx = np.flatnonzero(ok)
+    row_of = np.argmin(np.abs(xy[idx, 1:2] - row_y[None, :]), axis=1)
+    keep = rowdp.choose_plants(xy[idx, 0], row_of, votes[idx], cfg.seed_spacing_m)
+    out = ok.copy()
+    out[idx[~keep]] = False
+    return out, int((~keep).sum())
 
 
 def _second_stalks(measure, kept, supp, measured, votes, ok, cfg) -> np.ndarray:

@@ -1,0 +1,152 @@
+"""Choosing the plants of a row by dynamic programming, with the planter as a prior.
+
+A planter drops seeds at a nominal spacing ``s``: along a row the plants form a
+renewal process. A gap of about ``k * s`` means ``k - 1`` seeds that gave no plant
+(a miss); a gap under half the spacing is a double seeding, which is rare and is
+reported once (as the drone paper does). So a second plant within a fraction of the
+spacing of another must be earned by overwhelming evidence of its own, never by a
+leaf's votes, while a weak plant standing where the spacing says a plant should
+stand is kept.
+
+Each row's candidates (sorted along the row) are chosen to maximise
+
+    sum over chosen i of  log(v_i / tau)  +  sum over consecutive gaps of  G(gap)
+
+where ``v_i`` is the candidate's evidence (its votes), ``tau`` the level at which a
+candidate is as likely a plant as not, and ``G`` the log-prior of the gap. The row's
+ends are free: a row may start and stop anywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# The planter's priors. Precision planters place seeds with a coefficient of
+# variation of spacing of about 0.2-0.35 (ASABE's uniformity measures); 0.3 covers
+# the sloppy end. A seed gives no plant about one time in ten (emergence of 85-95 %),
+# and two seeds fall in one place a few times in a hundred.
+SPACING_CV = 0.3
+MISS_P = 0.10
+DOUBLE_P = 0.05
+# A row interrupted (a wet spot, a hole in the cloud, a stretch hidden from the
+# camera) costs no more than three misses in a row: beyond that a longer gap is no
+# less likely, and the plants on either side still stand
+BREAK_MISSES = 3
+# A candidate with a quarter of the votes of the row's typical plant is, a priori,
+# as likely a leaf as a plant: half of a plant's stalk and whorl seen from one side
+# gives half its votes, and a leaf's overlap rarely more than a fifth
+EVEN_ODDS = 0.25
+# log-odds per log of the vote ratio: plants' votes spread over about a factor of
+# two (lognormal sigma ~0.7 in log), leaf maxima sit about four times lower, so the
+# log-likelihood ratio of two such lognormals rises by log(4)/0.7**2 ~ 2.8 per
+# unit of log votes; 2 keeps it on the cautious side
+EVIDENCE_SLOPE = 2.0
+
+
+@dataclass(frozen=True)
+class RowPrior:
+    spacing: float  # nominal seed spacing, the candidates' units
+    cv: float = SPACING_CV
+    miss_p: float = MISS_P
+    double_p: float = DOUBLE_P
+
+    def gap_log_prior(self, g: np.ndarray) -> np.ndarray:
+        """log-prior of gaps ``g`` between consecutive plants of a row."""
+        s = self.spacing
+        g = np.asarray(g, dtype=float)
+        k = np.maximum(np.round(g / s), 1.0)
+        d = g - k * s
+        sigma2 = (self.cv * s) ** 2 * k  # deviations add up over missed seeds
+        out = -(d * d) / (2 * sigma2) + (k - 1) * np.log(self.miss_p)
+        out = np.maximum(out, BREAK_MISSES * np.log(self.miss_p))
+        return np.where(g < 0.5 * s, np.log(self.double_p), out)
+
+
+    def edge_log_prior(self, d: np.ndarray) -> np.ndarray:
+        """log-prior of a row's first (last) plant standing ``d`` from the row's
+        start (end): the seed slots before it gave no plant."""
+        slots = np.maximum(np.floor(np.asarray(d, float) / self.spacing - 0.5), 0.0)
+        return np.maximum(slots * np.log(self.miss_p), BREAK_MISSES * np.log(self.miss_p))
+
+
+def choose_row(
+    x: np.ndarray,
+    evidence: np.ndarray,
+    prior: RowPrior,
+    extent: tuple[float, float] | None = None,
+) -> np.ndarray:
+    """Indices (into ``x``) of the plants chosen in one row. ``evidence`` is each
+    candidate's log-odds of being a plant on its own; ``extent`` the row's start
+    and end along it (default: its first and last candidate)."""
+    n = len(x)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    order = np.argsort(x, kind="stable")
+    xs, ev = np.asarray(x, float)[order], np.asarray(evidence, float)[order]
+    lo, hi = extent if extent is not None else (xs[0], xs[-1])
+    head = prior.edge_log_prior(xs - lo)
+    tail = prior.edge_log_prior(hi - xs)
+    best = np.empty(n)
+    back = np.full(n, -1)
+    for j in range(n):
+        start = ev[j] + head[j]  # the row's first plant
+        if j:
+            cand = best[:j] + prior.gap_log_prior(xs[j] - xs[:j]) + ev[j]
+            i = int(np.argmax(cand))
+            if cand[i] > start:
+                best[j], back[j] = cand[i], i
+                continue
+        best[j] = start
+    # the row's last plant; an empty row: every slot missed
+    total = best + tail
+    j = int(np.argmax(total))
+    if total[j] <= prior.edge_log_prior(np.array([hi - lo]))[0]:
+        return np.zeros(0, dtype=int)
+    chosen = []
+    while j >= 0:
+        chosen.append(j)
+        j = int(back[j])
+    return np.sort(order[np.array(chosen)])
+
+
+def evidence_from_votes(votes: np.ndarray, typical: float) -> np.ndarray:
+    """Log-odds of a candidate being a plant from its votes, against the row's (or
+    the field's) typical plant."""
+    tau = EVEN_ODDS * max(float(typical), 1e-12)
+    return EVIDENCE_SLOPE * np.log(np.maximum(np.asarray(votes, float), 1e-12) / tau)
+
+
+def miss_rate(x, row_of, ev, spacing: float, extent) -> float:
+    """This field's share of seed slots without a plant: the candidates that are
+    surely plants on their own (positive log-odds) against the slots the rows
+    hold; between 2 % and 50 % (a stand under half the seeds is replanted)."""
+    slots = len(np.unique(row_of)) * ((extent[1] - extent[0]) / spacing + 1)
+    sure = float(np.count_nonzero(ev > 0))
+    return float(np.clip(1.0 - sure / max(slots, 1.0), 0.02, 0.5))
+
+
+def choose_plants(
+    x: np.ndarray,
+    row_of: np.ndarray,
+    votes: np.ndarray,
+    spacing: float,
+    typical: float | None = None,
+) -> np.ndarray:
+    """A mask of the candidates kept, row by row. ``typical`` defaults to the
+    median votes of the candidates."""
+    votes = np.asarray(votes, float)
+    keep = np.zeros(len(votes), dtype=bool)
+    if not len(votes):
+        return keep
+    if typical is None:
+        typical = float(np.median(votes))
+    ev = evidence_from_votes(votes, typical)
+    x = np.asarray(x, float)
+    extent = (float(x.min()), float(x.max()))  # a plot's rows span about as long
+    prior = RowPrior(spacing, miss_p=miss_rate(x, row_of, ev, spacing, extent))
+    for r in np.unique(row_of):
+        idx = np.flatnonzero(row_of == r)
+        keep[idx[choose_row(x[idx], ev[idx], prior, extent)]] = True
+    return keep
