@@ -134,6 +134,7 @@ FAMILY_METHODS = ("voting", "density", "auto", "paper")
 def run_family_one(seed: int, sensing: str, max_points: int) -> list[dict]:
     """Every method on one field of the family, as `survey locate` runs them with
     the planter's values from the plot (its upper stalk diameter, 1.3 x)."""
+    from processing import selfcheck
     from processing.locate import METHODS, choose_method
     from sitl.field_family import family_spec
 
@@ -173,7 +174,9 @@ def run_family_one(seed: int, sensing: str, max_points: int) -> list[dict]:
             stem_cm=s.stem_error_mean_cm,
             height_cm=s.height_mae_cm,
             time_s=time.perf_counter() - t0,
-            warnings=len(pm.stats.get("self_check", {}).get("warnings", [])),
+            warnings=selfcheck.check(pm, spec.seed_spacing_m, spec.row_spacing_m)[
+                "warnings"
+            ],
         )
         out.append(r)
     return out
@@ -199,7 +202,7 @@ def _family_table(results: list[dict], title: str) -> list[str]:
                 continue
             fail = sum("error" in r for r in rs)
 
-            def q(key, worst_high, scale=1.0):
+            def q(key, worst_high, scale=1.0, rs=rs):
                 v = np.array(
                     [r[key] for r in rs if r.get(key) is not None and "error" not in r]
                 )
@@ -246,7 +249,8 @@ def main_family(args) -> None:
                 )
             results += rs
     lines = _family_table(
-        results, f"field family, seeds {lo}-{hi - 1}, at most {args.max_points:,} points"
+        results,
+        f"field family, seeds {lo}-{hi - 1}, at most {args.max_points:,} points",
     )
     print("\n".join(lines))
     if args.out:

@@ -62,7 +62,7 @@ def cmd_locate(args) -> int:
     from processing.localization.config import PRESETS
 
     cfg = PRESETS[args.preset].with_(
-        method=args.method, units=args.units, **_crop_values(args)
+        method=args.method, units=args.units, soil=args.soil, **_crop_values(args)
     )
     try:
         cfg.validate()
@@ -131,6 +131,10 @@ def _print_locate(s: dict, written: dict) -> None:
         f"height mean {h.get('mean', 0) * 100:.1f} cm (min {h.get('min', 0) * 100:.1f}, max {h.get('max', 0) * 100:.1f}); "
         f"{s['timings_s'].get('total', 0):.2f} s"
     )
+    if s.get("height_base") == "stalk bases":
+        con.print("no soil in the cloud: heights are over the stalks' lowest points")
+    for w in s.get("self_check", {}).get("warnings", []):
+        con.print(f"[bold yellow]warning:[/] {w}")
     for k, p in written.items():
         con.print(f"  {k}: {p}")
 
@@ -342,6 +346,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="maize",
         choices=["maize", "paper"],
         help="maize: our method; paper: the drone paper's rules as published",
+    )
+    lo.add_argument(
+        "--soil",
+        default="auto",
+        choices=["auto", "present", "absent"],
+        help="is there soil in the cloud? absent: a cropped or TLS cloud, heights "
+        "over the stalks' lowest points (default auto: tried with soil, then without)",
     )
     lo.add_argument(
         "--units",

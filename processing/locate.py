@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from processing import plantmap_io, report
+from processing import plantmap_io, report, selfcheck
 from processing.atomic import write_text
 from processing.cloud import GeoReference
 from processing.cloud_io import read_cloud
@@ -37,11 +37,17 @@ def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
     from processing.localization import voting_method as vm
 
     sample = cloud.xyz[:: max(1, len(cloud) // 300_000)]
-    rng = np.random.default_rng(cfg.seed)
-    plane, rs, rot, upm = vm._find_frame(sample, cfg, rng, vm._Timer())
-    al, _, _ = vm._align(sample, plane, rs, rot, upm)
-    sl = vm._separate_soil(al, cfg, rng)
-    low = float(np.mean(sl.plants_xyz[:, 2] < 0.25 * sl.canopy_m))
+
+    def low_share(_, c):
+        rng = np.random.default_rng(c.seed)
+        plane, rs, rot, upm = vm._find_frame(
+            sample, c, rng, vm._Timer(), has_soil=c.soil != "absent"
+        )
+        al, _, row_y = vm._align(sample, plane, rs, rot, upm)
+        sl = vm._separate_soil(al, c, rng, plane.soil, row_y)
+        return float(np.mean(sl.plants_xyz[:, 2] < 0.25 * sl.canopy_m))
+
+    low = vm.soil_fallback(low_share, None, cfg)
     if low >= AUTO_LOW_SHARE:
         return (
             "voting",
@@ -117,6 +123,9 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
         log.info("%s", chosen)
         cfg = replace(cfg, method=method)
     pm = METHODS[cfg.method](cloud, cfg, progress=progress)
+    pm.stats["self_check"] = selfcheck.check(pm, cfg.seed_spacing_m, cfg.row_spacing_m)
+    for w in pm.stats["self_check"]["warnings"]:
+        log.warning("self-check: %s", w)
     if chosen:
         pm.stats["method_choice"] = chosen
     if cloud.georef is not None:

@@ -90,8 +90,13 @@ def summary(pm: PlantMap, config: dict, source: str) -> dict:
         "gaps": sum(r.gaps for r in pm.rows),
         "probable_doubles": [p.plant_id for p in pm.plants if p.probable_double],
         "height_m": pm.stats.get("height_m", {}),
+        "height_base": pm.stats.get("height_base", "soil"),
+        # the map held against the planter (processing/selfcheck.py)
+        "self_check": pm.stats.get("self_check", {}),
         "stats": {
-            k: v for k, v in pm.stats.items() if k not in ("height_m", "timings_s")
+            k: v
+            for k, v in pm.stats.items()
+            if k not in ("height_m", "timings_s", "self_check")
         },
         "timings_s": pm.stats.get("timings_s", {}),
     }

@@ -47,7 +47,9 @@ class FieldSpec:
     n_points: int = 1_000_000
     soil_fraction: float = 0.7
     stalk_visibility: float = 0.25  # fraction of the stalk surface reconstructed
-    stalk_hidden_below_m: float = 0.0  # stalk lost below this height (SfM, canopy shade)
+    stalk_hidden_below_m: float = (
+        0.0  # stalk lost below this height (SfM, canopy shade)
+    )
     stalk_patch_rate: float = 0.0  # chance per plant that its stalk shows only patches
     plant_hole_rate: float = 0.3  # chance per plant part of a missing patch
     noise_m: float = 0.004
@@ -57,8 +59,12 @@ class FieldSpec:
     # sensor looking down at 45 degrees across the rows
     range_noise_m: float = 0.0
     flying_pixel_fraction: float = 0.0
-    soil_cut_m: float | None = None  # every point below this height over the soil removed
-    edge_crop_m: float = 0.0  # the cloud cut this far into the rows' ends (partial rows)
+    soil_cut_m: float | None = (
+        None  # every point below this height over the soil removed
+    )
+    edge_crop_m: float = (
+        0.0  # the cloud cut this far into the rows' ends (partial rows)
+    )
     # --- the cloud's own frame ---
     units_per_m: float = 1.0  # 1 for metric, else SfM scale
     rotation_rad: float = 0.0  # about the up axis

@@ -20,6 +20,10 @@ class LocateConfig:
     stalk_diameter_m: float = 0.045
     units: str = "auto"  # auto | m | cm | mm
     method: str = "voting"
+    # is there soil in the cloud? auto: read it with soil, and as a cloud without
+    # (a cropped or TLS cloud: heights over the stalks' lowest points) where no
+    # plant stands above a soil
+    soil: str = "auto"
     # --- the paper's values, used as given ---
     height_clusters: int = 9  # K of the K-means on heights
     row_tolerance_m: float = (
@@ -34,7 +38,9 @@ class LocateConfig:
     )
     adaptive_row_tolerance: bool = True
     validate_stems: bool = True  # a plant needs stem evidence near the soil
-    row_prior: bool = True  # each row's plants chosen with the planter's spacing as prior
+    row_prior: bool = (
+        True  # each row's plants chosen with the planter's spacing as prior
+    )
     # --- fitting ---
     fit_sample: int = (
         200_000  # points used for the ground plane and the Hough transform
@@ -61,6 +67,10 @@ class LocateConfig:
             raise ValueError("--stalk-diameter must be smaller than --seed-spacing")
         if self.units not in ("auto", *UNITS_PER_M):
             raise ValueError(f"--units must be auto, m, cm or mm, got {self.units!r}")
+        if self.soil not in ("auto", "present", "absent"):
+            raise ValueError(
+                f"--soil must be auto, present or absent, got {self.soil!r}"
+            )
         if self.height_clusters < 3:
             raise ValueError("height_clusters must be at least 3")
 

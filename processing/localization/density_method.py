@@ -150,13 +150,19 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         raise LocateError(
             f"only {len(cloud)} points: a plot needs at least {vm.MIN_POINTS}"
         )
+    return vm.soil_fallback(_locate, cloud, cfg, progress)
+
+
+def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = vm._Timer(progress)
-    plane, rs, rot, upm = vm._find_frame(cloud.xyz, cfg, rng, timer)
+    plane, rs, rot, upm = vm._find_frame(
+        cloud.xyz, cfg, rng, timer, has_soil=cfg.soil != "absent"
+    )
     with timer.stage("align"):
         al, frame, row_y = vm._align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        sl = vm._separate_soil(al, cfg, rng)
+        sl = vm._separate_soil(al, cfg, rng, plane.soil, row_y)
     p = sl.plants_xyz
     half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima
@@ -165,7 +171,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
         kept = _on_rows(peaks, row_y, tol, half)
         if not len(kept):
-            raise LocateError("rows were found but no plant stands on them")
+            raise LocateError(vm.NONE_ON_ROWS)
     with timer.stage("stems"):  # segmentation, local soil, DBSCAN, height
         ground_z = sl.ground_z(al[:, 0], al[:, 1])
         al_soil = al.copy()
@@ -209,6 +215,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "soil_points": sl.soil_points,
         "ground_plane_inliers": round(plane.inlier_fraction, 4),
         "soil_sigma_m": round(sl.surface.sigma_m, 4) if sl.surface else None,
+        "height_base": sl.base,
         "hough_contrast": round(rs.hough_contrast, 4),
         "row_tolerance_m": round(tol, 4),
         "density_maxima": len(peaks),

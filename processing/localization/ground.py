@@ -19,6 +19,7 @@ class Plane:
     d: float
     threshold: float
     inlier_fraction: float
+    soil: bool = True  # False: a cloud without soil, d at the stalks' lowest points
 
     def heights(self, xyz: np.ndarray) -> np.ndarray:
         return xyz @ self.normal - self.d
@@ -69,6 +70,19 @@ def fit_ground_plane(
     return Plane(normal=n, d=d + float(centre @ n), threshold=thr, inlier_fraction=frac)
 
 
+def without_soil(sample: np.ndarray, plane: Plane) -> Plane:
+    """For a cloud without soil (cropped, or a TLS scan with the soil removed): the
+    plane along the same axis, moved to the cloud's bottom (the stalks' lowest
+    points), pointing up. Such clouds come from levelled sensors (TLS, ToF on a
+    vehicle): up is the cloud's +z where the axis is near it; otherwise the side
+    the plants stand on, as the plane fit found it."""
+    n = plane.normal
+    if abs(n[2]) >= 0.5 and n[2] < 0:
+        n = -n
+    bottom = float(np.percentile(sample @ n, 0.5))
+    return Plane(n, bottom, plane.threshold, inlier_fraction=0.0, soil=False)
+
+
 @dataclass(frozen=True)
 class SoilSurface:
     """Soil height on a grid in the aligned frame (metres): z = grid[iy, ix]."""
@@ -83,6 +97,24 @@ class SoilSurface:
         fx = (np.asarray(x) - self.x0) / self.cell_m - 0.5  # values sit at cell centres
         fy = (np.asarray(y) - self.y0) / self.cell_m - 0.5
         return ndimage.map_coordinates(self.grid, [fy, fx], order=1, mode="nearest")
+
+
+def fit_base_surface(xyz: np.ndarray, cell_m: float) -> SoilSurface:
+    """Where the soil is absent: the plants' base from their lowest points, the
+    lowest of each cell (its 2nd percentile, above the odd stray point), filled
+    and smoothed across cells without plants."""
+    x0, y0 = xyz[:, 0].min(), xyz[:, 1].min()
+    ix = ((xyz[:, 0] - x0) / cell_m).astype(np.int64)
+    iy = ((xyz[:, 1] - y0) / cell_m).astype(np.int64)
+    nx = int(ix.max()) + 1
+    flat = iy * nx + ix
+    order = np.lexsort((xyz[:, 2], flat))
+    f = flat[order]
+    starts = np.flatnonzero(np.r_[True, f[1:] != f[:-1]])
+    counts = np.diff(np.r_[starts, len(f)])
+    pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
+    low = xyz[pick[counts >= 5]]  # a cell with a handful of points tells nothing
+    return fit_soil_surface(low, cell_m, smooth_cells=1.5)
 
 
 def fit_soil_surface(

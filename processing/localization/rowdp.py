@@ -63,12 +63,13 @@ class RowPrior:
         out = np.maximum(out, BREAK_MISSES * np.log(self.miss_p))
         return np.where(g < 0.5 * s, np.log(self.double_p), out)
 
-
     def edge_log_prior(self, d: np.ndarray) -> np.ndarray:
         """log-prior of a row's first (last) plant standing ``d`` from the row's
         start (end): the seed slots before it gave no plant."""
         slots = np.maximum(np.floor(np.asarray(d, float) / self.spacing - 0.5), 0.0)
-        return np.maximum(slots * np.log(self.miss_p), BREAK_MISSES * np.log(self.miss_p))
+        return np.maximum(
+            slots * np.log(self.miss_p), BREAK_MISSES * np.log(self.miss_p)
+        )
 
 
 def choose_row(

@@ -18,8 +18,8 @@ from processing.cloud import PointCloud
 from processing.errors import LocateError
 from processing.localization import (
     ground,
-    rows,
     rowdp,
+    rows,
     soil,
     stems,
     validate,
@@ -84,10 +84,14 @@ def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
     return rs
 
 
-def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
+def _find_frame(
+    xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer, has_soil: bool = True
+):
     sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
     with timer.stage("ground"):
         plane = ground.fit_ground_plane(sample, cfg.ransac_iterations, rng)
+        if not has_soil:
+            plane = ground.without_soil(sample, plane)
     with timer.stage("rows"):
         n = plane.normal
         e1, e2 = _plane_basis(n)
@@ -95,9 +99,7 @@ def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
         uv_all = np.column_stack([sample @ e1, sample @ e2])
         keep = (h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))
         if keep.sum() < 300:
-            raise LocateError(
-                "no plants stand above the soil: the cloud looks like bare ground"
-            )
+            raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
         uv = uv_all[keep]
         span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
         if cfg.units == "auto":  # at least three rows, at most forty
@@ -157,6 +159,9 @@ class _Soil:
     plant_mask: np.ndarray
     plants_xyz: np.ndarray
     canopy_m: float  # 95th percentile of plant heights
+    # "soil": heights over the soil; "stalk bases": the cloud had no soil, heights
+    # are over the plants' lowest points
+    base: str = "soil"
 
     def ground_z(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         if self.surface is not None:
@@ -173,13 +178,36 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         raise LocateError(
             f"only {len(cloud)} points: a plot needs at least {MIN_POINTS}"
         )
+    return soil_fallback(_locate, cloud, cfg, progress)
+
+
+def soil_fallback(fn, cloud, cfg: LocateConfig, *args):
+    """``fn(cloud, cfg, *args)`` with ``cfg.soil`` as given; with "auto", read as a
+    cloud with soil and, where that finds no plant above any soil, as one without."""
+    if cfg.soil != "auto":
+        return fn(cloud, cfg, *args)
+    try:
+        return fn(cloud, cfg, *args)
+    except LocateError as exc:
+        if not soil_missing(exc):
+            raise
+        log.info("%s: reading the cloud as one without soil", exc)
+        try:
+            return fn(cloud, cfg.with_(soil="absent"), *args)
+        except LocateError:
+            raise exc from None
+
+
+def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = _Timer(progress)
-    plane, rs, rot, upm = _find_frame(cloud.xyz, cfg, rng, timer)
+    plane, rs, rot, upm = _find_frame(
+        cloud.xyz, cfg, rng, timer, has_soil=cfg.soil != "absent"
+    )
     with timer.stage("align"):
         al, frame, row_y = _align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        sl = _separate_soil(al, cfg, rng)
+        sl = _separate_soil(al, cfg, rng, plane.soil, row_y)
     with timer.stage("votes"):
         z_cap = float(np.clip(0.5 * sl.canopy_m, min(sl.canopy_m, 0.1), 0.45))
         grid = voting.cast_votes(
@@ -215,6 +243,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
             )
         ],
         "soil_sigma_m": round(sl.surface.sigma_m, 4) if sl.surface else None,
+        "height_base": sl.base,
         "hough_contrast": round(rs.hough_contrast, 4),
         "row_tolerance_m": round(tol, 4),
         "vote_height_cap_m": round(z_cap, 4),
@@ -227,6 +256,15 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     return plant_map(
         plants, row_summaries, frame, rot, rs, upm, cfg, stats, canopy, extent
     )
+
+
+NO_PLANTS = "no plants stand above the soil"
+NONE_ON_ROWS = "rows were found but no plant stands on them"
+
+
+def soil_missing(exc: LocateError) -> bool:
+    """Failures that a cloud without soil gives when read as one with soil."""
+    return str(exc).startswith((NO_PLANTS, NONE_ON_ROWS))
 
 
 def plant_map(plants, rows_, frame, rot, rs, upm, cfg, stats, canopy, extent, **extra):
@@ -260,10 +298,32 @@ def _align(xyz, plane, rs, rot, upm):
     return al.astype(np.float32), frame, np.sort(rs.offsets / upm - lo[1])
 
 
-def _separate_soil(al: np.ndarray, cfg: LocateConfig, rng) -> _Soil:
+# Soil is seen between the rows: over the middle half of the inter-row lies about
+# half of it (a uniform soil gives one half there, the canopy's shade near the
+# rows more). Without soil the lowest points are the stalks' bases, within a
+# quarter spacing of their rows, and under this share of them lie between (leaf
+# tips, weeds)
+SOIL_BETWEEN_ROWS = 0.15
+
+
+def _separate_soil(
+    al: np.ndarray, cfg: LocateConfig, rng, has_soil=True, row_y=None
+) -> _Soil:
     """K-means soil clusters, the soil surface under them; ``al``'s z becomes the
-    height over the soil."""
+    height over the soil. Without soil: the base under the stalks' lowest points.
+    With ``cfg.soil`` "auto", a soil that stands on the rows only is no soil."""
     clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
+    if not has_soil:
+        return _base_without_soil(al, cfg, clusters)
+    if cfg.soil == "auto" and row_y is not None and len(row_y):
+        low = al[clusters.surface[labels]][:: max(1, len(al) // 400_000)]
+        d = np.min(np.abs(low[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+        between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
+        if between < SOIL_BETWEEN_ROWS:
+            raise LocateError(
+                f"{NO_PLANTS}: the lowest points stand on the rows only "
+                f"({100 * between:.0f} % between them), as in a cloud without soil"
+            )
     g = int(np.argmax(clusters.counts))
     soil_pts = clusters.surface[labels]
     surf = None
@@ -282,12 +342,32 @@ def _separate_soil(al: np.ndarray, cfg: LocateConfig, rng) -> _Soil:
     plant_mask = al[:, 2] > band
     plants_xyz = al[plant_mask]
     if len(plants_xyz) < 200:
-        raise LocateError(
-            "no plants stand above the soil: the cloud looks like bare ground"
-        )
+        raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
     canopy = float(np.percentile(plants_xyz[:, 2], 95))
     return _Soil(
         clusters, g, surf, band, int(soil_pts.sum()), plant_mask, plants_xyz, canopy
+    )
+
+
+def _base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters) -> _Soil:
+    """A cloud without soil: every point is plant; heights over the base surface
+    through the stalks' lowest points (cells of half a row spacing hold a row's
+    stalks; the 2nd percentile of each stands clear of the odd stray point)."""
+    idx = np.arange(len(al))
+    if len(idx) > 2_000_000:
+        idx = idx[:: len(idx) // 2_000_000 + 1]
+    surf = ground.fit_base_surface(al[idx], cell_m=max(0.05, cfg.row_spacing_m / 2))
+    al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
+    band = max(2 * surf.sigma_m, 0.005)
+    plant_mask = al[:, 2] > band
+    plants_xyz = al[plant_mask]
+    if len(plants_xyz) < 200:
+        raise LocateError("the cloud holds too few plant points to map")
+    canopy = float(np.percentile(plants_xyz[:, 2], 95))
+    none = np.zeros(len(clusters.means_m), bool)
+    clusters = soil.HeightClusters(clusters.means_m, clusters.counts, none, none)
+    return _Soil(
+        clusters, 0, surf, band, 0, plant_mask, plants_xyz, canopy, "stalk bases"
     )
 
 
@@ -304,7 +384,7 @@ def _extract(cands, row_y: np.ndarray, cfg: LocateConfig):
         tol = float(np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m))
         kept, supp = voting.extract(cands, row_y, tol, half)
     if not kept:
-        raise LocateError("rows were found but no plant stands on them")
+        raise LocateError(NONE_ON_ROWS)
     return kept, supp, tol
 
 

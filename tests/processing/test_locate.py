@@ -205,3 +205,38 @@ def test_las_in_utm_gives_lat_lon(tmp_path, tof_small):
     ).min(axis=1)
     assert len(feats) >= 0.9 * len(sc.truth)
     assert np.median(d) < 0.01  # metres
+
+
+def test_a_cloud_without_soil_gives_a_map(tmp_path):
+    """The soil cut away (every point below 1.5 cm over it removed, as a cropped or
+    TLS cloud): the map comes from the stalks' lowest points, the summary says so,
+    and it finds the plants."""
+    import json
+
+    from processing import locate as locate_stage
+    from processing.cloud import PointCloud
+    from processing.evaluate import score_map
+    from processing.localization.config import PRESETS as METHOD
+    from processing.localization.voting_method import locate as vlocate
+    from sitl.field import PRESETS, make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_io import write_field
+
+    spec = PRESETS["tof"].with_(seed=3, n_points=400_000, soil_cut_m=0.015)
+    fld = make_field(spec)
+    sc = sample_cloud(fld)
+    cfg = METHOD["maize"].with_(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
+    )
+    pm = vlocate(PointCloud(sc.xyz, sc.rgb), cfg)
+    assert pm.stats["height_base"] == "stalk bases"
+    score = score_map(pm.plants, sc.truth, spec.seed_spacing_m / 2)
+    # measured: 86 % found at 99 % precision (the same field with its soil: see
+    # the presets); the floor leaves room for the sampler
+    assert score.found >= 0.8 and score.precision >= 0.95, score
+    paths = write_field(tmp_path / "f", fld, sc)
+    written = locate_stage.main(cfg, paths["cloud"], tmp_path / "map", picture=False)
+    s = json.loads(written["summary"].read_text())
+    assert s["height_base"] == "stalk bases" and s["plants"] == len(pm.plants)

@@ -1,0 +1,78 @@
+"""The map held against the planter: does it look doubled, halved or off-row?
+
+A pure function of the plant map and the planter's values. It warns in plain words
+and never edits the map: a farmer's field may really be thin, or really doubled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from processing.plants import PlantMap
+
+# Neighbours in a row closer than this share of the seed spacing are doubles or
+# two detections of one plant (the evaluation's double rule is half the spacing)
+CLOSE = 0.4
+# A planter doubles a few seeds in a hundred; a map with over a sixth of its
+# neighbours that close has counted plants twice
+CLOSE_SHARE_WARN = 0.15
+# The stand against the seeds planted per metre: above 1.2 more plants stand than
+# were sown (a planter's doubles add a few per cent); under 0.5 half the seeds
+# are missing, which a farmer replants and a map that halved the rows also shows
+STAND_HIGH, STAND_LOW = 1.2, 0.5
+# A plant stands on its row within its seeding deviation and lean, a few cm; past a
+# fifth of the row spacing it stands in the inter-row, where leaves are, not stems
+OFF_ROW = 0.2
+OFF_ROW_SHARE_WARN = 0.1
+
+
+def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
+    """Measures and warnings ({"warnings": [...], ...}) for ``pm``."""
+    out: dict = {"warnings": []}
+    if not pm.plants:
+        out["warnings"].append("no plants in the map")
+        return out
+    xyz = np.array([[p.x, p.y, p.z] for p in pm.plants])
+    al = pm.frame.to_aligned(xyz)
+    row = np.array([p.row for p in pm.plants])
+    offsets = {r.row: r.offset_m for r in pm.rows}
+    gaps, length = [], 0.0
+    for r in np.unique(row):
+        xs = np.sort(al[row == r, 0])
+        gaps += list(np.diff(xs))
+        if len(xs):
+            length += float(np.ptp(xs)) + seed_spacing_m
+    gaps = np.array(gaps)
+    close = float(np.mean(gaps < CLOSE * seed_spacing_m)) if len(gaps) else 0.0
+    stand = len(pm.plants) * seed_spacing_m / length if length > 0 else 0.0
+    lateral = np.abs(al[:, 1] - np.array([offsets.get(r, np.nan) for r in row]))
+    off = float(np.mean(lateral > OFF_ROW * row_spacing_m))
+    out.update(
+        close_neighbour_share=round(close, 4),
+        stand_per_seed=round(stand, 4),
+        off_row_share=round(off, 4),
+        lateral_median_cm=round(100 * float(np.nanmedian(lateral)), 2),
+    )
+    w = out["warnings"]
+    if close > CLOSE_SHARE_WARN:
+        w.append(
+            f"{100 * close:.0f} % of neighbours stand closer than {CLOSE:g} of the "
+            "seed spacing: plants may be counted twice"
+        )
+    if stand > STAND_HIGH:
+        w.append(
+            f"the map holds {100 * stand:.0f} % of the seeds planted per metre: "
+            "more plants than seeds, plants may be counted twice"
+        )
+    elif stand < STAND_LOW:
+        w.append(
+            f"the map holds {100 * stand:.0f} % of the seeds planted per metre: "
+            "plants may be missed (or the stand is poor; check the seed spacing)"
+        )
+    if off > OFF_ROW_SHARE_WARN:
+        w.append(
+            f"{100 * off:.0f} % of the plants stand more than "
+            f"{100 * OFF_ROW * row_spacing_m:.0f} cm from their row line: leaves "
+            "may have been taken for plants"
+        )
+    return out
