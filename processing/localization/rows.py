@@ -181,6 +181,12 @@ def find_rows(
     offsets = np.array(offsets)
     if len(offsets) >= 2:  # evenly spaced: the common step by least squares
         k_idx = np.round((offsets - offsets[0]) / spacing)
+        # every row a multiple of g comb steps from the first: the comb's lines
+        # between them carried no crop, and the rows stand g steps apart
+        g = int(np.gcd.reduce(np.abs(k_idx).astype(np.int64)))
+        if g > 1 and spacing * g <= s_hi:
+            spacing *= g
+            k_idx = k_idx / g
         spacing = (
             float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
         )

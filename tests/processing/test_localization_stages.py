@@ -140,3 +140,31 @@ def test_evaluate_counts_a_double_once_and_matches_one_to_one():
     assert sc.expected == 3 and sc.matched == 2 and sc.detections == 4
     assert sc.found == round(2 / 3, 4) and sc.precision == 0.5
     assert abs(sc.stem_error_mean_cm - (1 + np.hypot(2, 1)) / 2) < 1e-2
+
+
+def test_three_rows_of_seedlings_keep_their_spacing():
+    """Three rows of 7 cm seedlings on tillage ridges, dimensionless: the comb is
+    clearest at half the row spacing, its lines between the rows carry no crop, so
+    the rows stand two comb steps apart and the scale follows the rows (it was
+    half before)."""
+    import numpy as np
+
+    from processing.cloud import PointCloud
+    from processing.localization.config import PRESETS as METHOD
+    from processing.localization.voting_method import locate
+    from sitl.field import make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_family import family_spec
+
+    spec = family_spec(0, "sfm", 600_000)
+    assert spec.n_rows == 3 and spec.height_m[1] < 0.1
+    sc = sample_cloud(make_field(spec))
+    cfg = METHOD["maize"].with_(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
+    )
+    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    assert len(pm.rows) == 3
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    assert np.isfinite(pm.measured_row_spacing)
