@@ -225,10 +225,9 @@ def _sample_outliers(fld: Field, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _crop_x(fld: Field) -> tuple[float, float]:
-    """The cloud's extent along the rows: the soil's, or cut into the rows' ends."""
-    x0, x1 = fld.extent_m[:2]
+    """The cloud's extent along the rows: all of it, or cut into the rows' ends."""
     if fld.spec.edge_crop_m <= 0:
-        return x0, x1
+        return -np.inf, np.inf
     xs = np.array([p.base_xyz_m[0] for p in fld.plants])
     c = fld.spec.edge_crop_m
     return float(xs.min() + c), float(xs.max() - c)
