@@ -134,9 +134,11 @@ def choose_plants(
     votes: np.ndarray,
     spacing: float,
     typical: float | None = None,
+    penalty: np.ndarray | None = None,
 ) -> np.ndarray:
     """A mask of the candidates kept, row by row. ``typical`` defaults to the
-    median votes of the candidates."""
+    median votes of the candidates; ``penalty`` is log-odds against each (rules
+    it fails)."""
     votes = np.asarray(votes, float)
     keep = np.zeros(len(votes), dtype=bool)
     if not len(votes):
@@ -144,6 +146,8 @@ def choose_plants(
     if typical is None:
         typical = float(np.median(votes))
     ev = evidence_from_votes(votes, typical)
+    if penalty is not None:
+        ev = ev - np.asarray(penalty, float)
     x = np.asarray(x, float)
     extent = (float(x.min()), float(x.max()))  # a plot's rows span about as long
     prior = RowPrior(spacing, miss_p=miss_rate(x, row_of, ev, spacing, extent))

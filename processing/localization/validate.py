@@ -20,11 +20,15 @@ def validate_stems(
     row_y_m: np.ndarray,
     seed_spacing_m: float,
     row_tolerance_m: float,
-) -> tuple[np.ndarray, dict[str, int]]:
-    """Which detections are plants, and why the others were rejected."""
+    soft: tuple[str, ...] = (),
+):
+    """Which detections are plants, and why the others were rejected. With
+    ``soft`` rule names, those rules do not reject: the third value returned is the
+    number of soft rules each detection fails (evidence against it, weighed by the
+    row prior with everything else)."""
     n = len(stems)
     if n == 0:
-        return np.zeros(0, bool), {}
+        return (np.zeros(0, bool), {}) + ((np.zeros(0),) if soft else ())
     ref = float(np.percentile(votes, 90))
     strong = votes >= STRONG * ref  # the plants this field leaves no doubt about
     base = np.array([s.base_points for s in stems])
@@ -52,9 +56,15 @@ def validate_stems(
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}
+    failed = np.zeros(n)
     for name, bad in rules.items():
+        if name in soft:
+            failed += bad
+            continue
         reasons[name] = int((ok & bad).sum())
         ok &= ~bad
+    if soft:
+        return ok, reasons, failed
     return ok, reasons
 
 

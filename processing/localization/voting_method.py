@@ -36,6 +36,12 @@ LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
 CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
 
 
+# Rules that weigh against a candidate in the row prior instead of rejecting it:
+# a leaf's peak beside a stronger plant, a base without stem points; each counts
+# as the log-odds of a rule right nineteen times in twenty
+SOFT_RULES = ("leaf_of_neighbour", "no_stem")
+RULE_LOG_ODDS = float(np.log(19.0))
+
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
 
 
@@ -423,24 +429,32 @@ def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: Locate
         for c, w in zip(kept, weak)
     ]
     ok, reasons = np.ones(len(kept), dtype=bool), {}
+    failed = np.zeros(len(kept))
+    soft = SOFT_RULES if cfg.row_prior else ()
     if cfg.validate_stems:
-        ok, reasons = validate.validate_stems(
-            measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m
+        ok, reasons, *rest = validate.validate_stems(
+            measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m, soft
         )
+        if rest:
+            failed = rest[0]
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
     if cfg.row_prior and ok.any():
-        ok, reasons["row_prior"] = _row_prior(xy_stem, votes, ok, row_y, cfg)
+        ok, reasons["row_prior"] = _row_prior(xy_stem, votes, ok, row_y, cfg, failed)
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
 
 
-def _row_prior(xy, votes, ok, row_y, cfg: LocateConfig):
-    """Keep, row by row, the plants the planter's spacing makes likely (rowdp)."""
+def _row_prior(xy, votes, ok, row_y, cfg: LocateConfig, failed=None):
+    """Keep, row by row, the plants the planter's spacing makes likely (rowdp);
+    each soft rule a candidate fails counts against it."""
     idx = np.flatnonzero(ok)
     row_of = np.argmin(np.abs(xy[idx, 1:2] - row_y[None, :]), axis=1)
-    keep = rowdp.choose_plants(xy[idx, 0], row_of, votes[idx], cfg.seed_spacing_m)
+    pen = None if failed is None else RULE_LOG_ODDS * np.asarray(failed)[idx]
+    keep = rowdp.choose_plants(
+        xy[idx, 0], row_of, votes[idx], cfg.seed_spacing_m, penalty=pen
+    )
     out = ok.copy()
     out[idx[~keep]] = False
     return out, int((~keep).sum())

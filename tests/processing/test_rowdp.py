@@ -52,3 +52,17 @@ def test_gap_prior_prefers_the_planted_spacing():
     p = RowPrior(0.2)
     g = p.gap_log_prior(np.array([0.2, 0.4, 0.6, 0.3, 0.05]))
     assert g[0] == 0.0 and g[0] > g[3] and g[1] > g[2] and g[4] == np.log(p.double_p)
+
+
+def test_a_rule_failed_weighs_against_a_candidate():
+    """A rule's verdict is evidence, not a veto: a candidate at the spacing that
+    fails two rules (a leaf beside a stronger plant, no stem at the soil) and
+    brings only a typical plant's votes is dropped; without them it stays."""
+    x = _row()
+    votes = np.ones(len(x))
+    rows = np.zeros(len(x), int)
+    pen = np.zeros(len(x))
+    pen[6] = 2 * np.log(19.0)
+    assert choose_plants(x, rows, votes, 0.2).all()
+    keep = choose_plants(x, rows, votes, 0.2, penalty=pen)
+    assert not keep[6] and keep[np.arange(len(x)) != 6].all()
