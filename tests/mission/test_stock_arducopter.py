@@ -111,18 +111,28 @@ def test_survey_flies_stock_arducopter(arducopter, tmp_path):
     assert from_home(rows, rows[-1]) < 3.0 and float(rows[-1]["alt_rel"]) < 0.5
 
 
+def fly_into_a_fault(vehicle, out_dir, fault, timeout=240) -> tuple[str, list, list]:
+    """`survey plot` until the orbit starts, then ``fault()``; the survey must end
+    with exit 3, landed, its orbit unfinished. Returns its output, log rows and
+    events."""
+    proc = survey(vehicle, out_dir)
+    seen = wait_for_line(proc, "orbit started", timeout=120)
+    fault(proc)
+    code, out = finish(proc, timeout=timeout, before=seen)
+    assert code == 3, out
+    rows = read_log(out_dir / "flight.csv")
+    ev = events(rows)
+    assert "landed" in ev and "orbit_end" not in ev, ev
+    return out, rows, ev
+
+
 def test_ctrl_c_returns_stock_arducopter_home(arducopter, tmp_path):
     """The farmer's Ctrl-C in the orbit: RTL, landed within 3 m of home, exit 3."""
     ac = arducopter()
-    proc = survey(ac, tmp_path / "survey")
-    seen = wait_for_line(proc, "orbit started", timeout=120)
-    proc.send_signal(signal.SIGINT)
-    code, out = finish(proc, timeout=240, before=seen)
-    assert code == 3, out
-    rows = read_log(tmp_path / "survey" / "flight.csv")
-    ev = events(rows)
-    assert "fault:user_abort" in ev and "landed" in ev, ev
-    assert "orbit_end" not in ev
+    _, rows, ev = fly_into_a_fault(
+        ac, tmp_path / "survey", lambda p: p.send_signal(signal.SIGINT)
+    )
+    assert "fault:user_abort" in ev
     assert from_home(rows, rows[-1]) < 3.0
 
 
@@ -131,33 +141,27 @@ def test_battery_failsafe_returns_stock_arducopter(arducopter, tmp_path):
     with BATT_FS_LOW_ACT set to RTL: ArduCopter returns on its own and lands at
     home; the survey logs it and exits 3."""
     ac = arducopter({"BATT_FS_LOW_ACT": 2})  # 2: RTL
-    proc = survey(ac, tmp_path / "survey")
-    seen = wait_for_line(proc, "orbit started", timeout=120)
-    ac.set_param("SIM_BATT_VOLTAGE", 10.2)  # under BATT_LOW_VOLT's default 10.5 V
-    code, out = finish(proc, timeout=240, before=seen)
-    assert code == 3, out
-    rows = read_log(tmp_path / "survey" / "flight.csv")
-    ev = events(rows)
-    assert "fault:vehicle_return" in ev and "landed" in ev, ev
+    # under BATT_LOW_VOLT's default 10.5 V
+    _, rows, ev = fly_into_a_fault(
+        ac, tmp_path / "survey", lambda p: ac.set_param("SIM_BATT_VOLTAGE", 10.2)
+    )
+    assert "fault:vehicle_return" in ev, ev
     assert any(e.startswith("fault:battery") for e in ev), ev
-    assert "orbit_end" not in ev
     assert from_home(rows, rows[-1]) < 3.0
 
 
 def test_gps_loss_lands_stock_arducopter(arducopter, tmp_path):
-    """The GPS switched off in the orbit (SIM_GPS1_ENABLE 0): ArduCopter's EKF and
-    dead-reckoning failsafes bring it down; the survey logs the loss, exit 3."""
+    """The GPS switched off in the orbit (SIM_GPS1_ENABLE 0): ArduCopter's EKF
+    failsafe lands it where it is; the survey logs the loss, exit 3."""
     ac = arducopter()
-    proc = survey(ac, tmp_path / "survey")
-    seen = wait_for_line(proc, "orbit started", timeout=120)
-    ac.set_param("SIM_GPS1_ENABLE", 0)
-    code, out = finish(proc, timeout=300, before=seen)
-    assert code == 3, out
-    rows = read_log(tmp_path / "survey" / "flight.csv")
-    ev = events(rows)
-    assert "fault:gps_lost" in ev and "landed" in ev, ev
-    assert "orbit_end" not in ev
-    assert float(rows[-1]["alt_rel"]) < 1.0 or "landed" in ev
+    _, rows, ev = fly_into_a_fault(
+        ac,
+        tmp_path / "survey",
+        lambda p: ac.set_param("SIM_GPS1_ENABLE", 0),
+        timeout=300,
+    )
+    assert "fault:gps_lost" in ev, ev
+    assert float(rows[-1]["alt_rel"]) < 1.0
 
 
 def test_link_loss_gcs_failsafe_returns_stock_arducopter(arducopter, tmp_path):
