@@ -4,7 +4,9 @@ python -m sitl [--mavlink udpout:127.0.0.1:14540] [--home LAT,LON,ALT] [--speedu
                [--seed N] [--wind SPEED[,FROM_DEG[,GUST]]] [--fault SPEC ...]
     the simulated PX4 quadcopter, until Ctrl-C (or --duration of vehicle time)
 python -m sitl field --preset cloud1 [--seed N] [--points N] [--format ply] -o DIR
-    a simulated maize plot as a point cloud, with its truth
+python -m sitl field --family sfm|tof|tls --seed N ... -o DIR
+    a simulated maize plot as a point cloud, with its truth (a preset, or a field of
+    the family drawn from its seed)
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 
 from sitl.field import PRESETS, make_field
 from sitl.field_cloud import sample_cloud
+from sitl.field_family import SENSING, family_spec
 from sitl.field_io import DEFAULT_HOME, write_field
 
 
@@ -26,6 +29,11 @@ def _field(argv: list[str]) -> int:
         description="A simulated maize plot as a point cloud, with its truth.",
     )
     p.add_argument("--preset", default="cloud1", choices=sorted(PRESETS))
+    p.add_argument(
+        "--family",
+        choices=list(SENSING),
+        help="a field of the family (sitl/field_family.py) sensed so, drawn from --seed",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--points", type=int, help="number of points (default: the preset's)"
@@ -37,7 +45,10 @@ def _field(argv: list[str]) -> int:
     )
     p.add_argument("-o", "--out", required=True, metavar="DIR")
     args = p.parse_args(argv)
-    spec = PRESETS[args.preset].with_(seed=args.seed)
+    if args.family:
+        spec = family_spec(args.seed, args.family)
+    else:
+        spec = PRESETS[args.preset].with_(seed=args.seed)
     if args.points is not None:
         if args.points < 1000:
             print("sitl: error: --points must be at least 1000", file=sys.stderr)

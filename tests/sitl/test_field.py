@@ -61,3 +61,47 @@ def test_tof_preset_spacing_deviations_per_row():
         assert abs(np.mean(np.diff(xs)) - 0.13) < 0.02
         sds.append(np.std(np.diff(xs)))
     assert sds[0] < 0.012 and sds[-1] > 0.025
+
+
+def test_family_fields_are_seeded_and_span_the_family(tmp_path):
+    """The family draws each field from its seed (the same seed, the same field),
+    its morphology and sensing apart; `sitl field --family` writes it."""
+    import subprocess
+    import sys
+
+    from sitl.field_family import HELD_OUT, SENSING, family_spec
+
+    a, b = family_spec(1003, "tof"), family_spec(1003, "tof")
+    assert a == b and a != family_spec(1004, "tof")
+    assert family_spec(7, "sfm").height_m == family_spec(7, "tls").height_m
+    specs = [family_spec(s, f) for s in range(60) for f in SENSING]
+    heights = [s.height_m[1] for s in specs]
+    rows = [s.row_spacing_m for s in specs]
+    assert min(heights) < 0.1 and max(heights) > 2.0
+    assert min(rows) < 0.5 and max(rows) > 1.3
+    assert {s.leaf_azimuth for s in specs} == {"across", "along", "fan"}
+    assert any(s.soil_cut_m for s in specs) and any(
+        s.flying_pixel_fraction for s in specs
+    )
+    assert 1000 in HELD_OUT and 999 not in HELD_OUT
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sitl",
+            "field",
+            "--family",
+            "tls",
+            "--seed",
+            "2",
+            "--points",
+            "50000",
+            "-o",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "truth.csv").exists() and (tmp_path / "cloud.ply").exists()
