@@ -87,8 +87,9 @@ class Telemetry:
 
 
 class Vehicle:
-    def __init__(self, mavsdk: Mavsdk, system, url: str):
+    def __init__(self, mavsdk: Mavsdk, system, url: str, sysid: int):
         self.mavsdk, self.system, self.url = mavsdk, system, url
+        self.sysid = sysid  # ours, as the vehicle sees our heartbeats
         self.action = ActionAsync(system)
         self.telemetry = TelemetryAsync(system)
         self.param = ParamAsync(system)
@@ -96,7 +97,6 @@ class Vehicle:
         self.direct = MavlinkDirectAsync(system)
         self.t = Telemetry()
         self.autopilot = "unknown"
-        self.sysid = 245  # ours, as the vehicle sees our heartbeats
         self._tasks: list[asyncio.Task] = []
 
     @classmethod
@@ -116,8 +116,7 @@ class Vehicle:
             raise ConnectError(
                 f"--connect {url}: no vehicle answered within {timeout_s:g} s"
             )
-        v = cls(m, system, url)
-        v.sysid = sysid
+        v = cls(m, system, url, sysid)
         v.autopilot = (await system.autopilot_type()).name.lower()
         if "ardupilot" in v.autopilot:
             v.autopilot = "ardupilot"
@@ -324,39 +323,35 @@ class Vehicle:
                 said[what] = str(e)
         return said
 
-    async def param_type(self, name: str) -> str | None:
-        """ "int" or "float", as the vehicle reports the parameter; None when it has
-        no such parameter (MAVSDK answers WRONG_TYPE for the other getter)."""
+    async def _read_param(self, name: str) -> tuple[str, float] | None:
+        """("int" or "float", value) as the vehicle reports the parameter; None
+        when it has no such parameter (MAVSDK answers WRONG_TYPE for the getter of
+        the other type)."""
         for kind, call in (
             ("float", self.param.get_param_float),
             ("int", self.param.get_param_int),
         ):
             try:
-                await asyncio.wait_for(call(name), 5.0)
-                return kind
+                return kind, float(await asyncio.wait_for(call(name), 5.0))
             except Exception:
                 continue
         return None
 
     async def get_param(self, name: str) -> float | None:
         """A parameter's value whichever its type; None when there is none."""
-        for call in (self.param.get_param_float, self.param.get_param_int):
-            try:
-                return float(await asyncio.wait_for(call(name), 5.0))
-            except Exception:
-                continue
-        return None
+        read = await self._read_param(name)
+        return None if read is None else read[1]
 
     async def set_param(self, name: str, value: float) -> bool:
         """Set a parameter in the type the vehicle reports for it (ArduPilot keeps
         RTL_ALT as an INT32, PX4 RTL_RETURN_ALT as a REAL32); False when the vehicle
         has no such parameter or refuses the value."""
-        kind = await self.param_type(name)
-        if kind is None:
+        read = await self._read_param(name)
+        if read is None:
             return False
         call, v = (
             (self.param.set_param_int, int(round(value)))
-            if kind == "int"
+            if read[0] == "int"
             else (self.param.set_param_float, float(value))
         )
         try:

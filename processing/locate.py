@@ -40,11 +40,9 @@ def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
 
     def low_share(_, c):
         rng = np.random.default_rng(c.seed)
-        plane, rs, rot, upm = vm._find_frame(
-            sample, c, rng, vm._Timer(), has_soil=c.soil != "absent"
-        )
+        plane, rs, rot, upm = vm._find_frame(sample, c, rng, vm._Timer())
         al, _, row_y = vm._align(sample, plane, rs, rot, upm)
-        sl = vm._separate_soil(al, c, rng, plane.soil, row_y)
+        sl = vm._separate_soil(al, c, rng, row_y)
         return float(np.mean(sl.plants_xyz[:, 2] < 0.25 * sl.canopy_m))
 
     low = vm.soil_fallback(low_share, None, cfg)

@@ -156,13 +156,11 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
 def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = vm._Timer(progress)
-    plane, rs, rot, upm = vm._find_frame(
-        cloud.xyz, cfg, rng, timer, has_soil=cfg.soil != "absent"
-    )
+    plane, rs, rot, upm = vm._find_frame(cloud.xyz, cfg, rng, timer)
     with timer.stage("align"):
         al, frame, row_y = vm._align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        sl = vm._separate_soil(al, cfg, rng, plane.soil, row_y)
+        sl = vm._separate_soil(al, cfg, rng, row_y)
     p = sl.plants_xyz
     half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima

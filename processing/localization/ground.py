@@ -19,7 +19,6 @@ class Plane:
     d: float
     threshold: float
     inlier_fraction: float
-    soil: bool = True  # False: a cloud without soil, d at the stalks' lowest points
 
     def heights(self, xyz: np.ndarray) -> np.ndarray:
         return xyz @ self.normal - self.d
@@ -80,7 +79,7 @@ def without_soil(sample: np.ndarray, plane: Plane) -> Plane:
     if abs(n[2]) >= 0.5 and n[2] < 0:
         n = -n
     bottom = float(np.percentile(sample @ n, 0.5))
-    return Plane(n, bottom, plane.threshold, inlier_fraction=0.0, soil=False)
+    return Plane(n, bottom, plane.threshold, inlier_fraction=0.0)
 
 
 @dataclass(frozen=True)

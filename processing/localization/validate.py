@@ -22,13 +22,12 @@ def validate_stems(
     row_tolerance_m: float,
     soft: tuple[str, ...] = (),
 ):
-    """Which detections are plants, and why the others were rejected. With
-    ``soft`` rule names, those rules do not reject: the third value returned is the
-    number of soft rules each detection fails (evidence against it, weighed by the
-    row prior with everything else)."""
+    """Which detections are plants, why the others were rejected, and how many of
+    the ``soft`` rules each fails: those do not reject (evidence against a
+    detection, weighed by the row prior with everything else)."""
     n = len(stems)
     if n == 0:
-        return (np.zeros(0, bool), {}) + ((np.zeros(0),) if soft else ())
+        return np.zeros(0, bool), {}, np.zeros(0)
     ref = float(np.percentile(votes, 90))
     strong = votes >= STRONG * ref  # the plants this field leaves no doubt about
     base = np.array([s.base_points for s in stems])
@@ -63,9 +62,7 @@ def validate_stems(
             continue
         reasons[name] = int((ok & bad).sum())
         ok &= ~bad
-    if soft:
-        return ok, reasons, failed
-    return ok, reasons
+    return ok, reasons, failed
 
 
 def dominated(

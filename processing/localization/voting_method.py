@@ -90,13 +90,11 @@ def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
     return rs
 
 
-def _find_frame(
-    xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer, has_soil: bool = True
-):
+def _find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: _Timer):
     sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
     with timer.stage("ground"):
         plane = ground.fit_ground_plane(sample, cfg.ransac_iterations, rng)
-        if not has_soil:
+        if cfg.soil == "absent":
             plane = ground.without_soil(sample, plane)
     with timer.stage("rows"):
         n = plane.normal
@@ -190,12 +188,10 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
 def soil_fallback(fn, cloud, cfg: LocateConfig, *args):
     """``fn(cloud, cfg, *args)`` with ``cfg.soil`` as given; with "auto", read as a
     cloud with soil and, where that finds no plant above any soil, as one without."""
-    if cfg.soil != "auto":
-        return fn(cloud, cfg, *args)
     try:
         return fn(cloud, cfg, *args)
     except LocateError as exc:
-        if not soil_missing(exc):
+        if cfg.soil != "auto" or not soil_missing(exc):
             raise
         log.info("%s: reading the cloud as one without soil", exc)
         try:
@@ -207,13 +203,11 @@ def soil_fallback(fn, cloud, cfg: LocateConfig, *args):
 def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = _Timer(progress)
-    plane, rs, rot, upm = _find_frame(
-        cloud.xyz, cfg, rng, timer, has_soil=cfg.soil != "absent"
-    )
+    plane, rs, rot, upm = _find_frame(cloud.xyz, cfg, rng, timer)
     with timer.stage("align"):
         al, frame, row_y = _align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        sl = _separate_soil(al, cfg, rng, plane.soil, row_y)
+        sl = _separate_soil(al, cfg, rng, row_y)
     with timer.stage("votes"):
         z_cap = float(np.clip(0.5 * sl.canopy_m, min(sl.canopy_m, 0.1), 0.45))
         grid = voting.cast_votes(
@@ -312,14 +306,12 @@ def _align(xyz, plane, rs, rot, upm):
 SOIL_BETWEEN_ROWS = 0.15
 
 
-def _separate_soil(
-    al: np.ndarray, cfg: LocateConfig, rng, has_soil=True, row_y=None
-) -> _Soil:
+def _separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> _Soil:
     """K-means soil clusters, the soil surface under them; ``al``'s z becomes the
     height over the soil. Without soil: the base under the stalks' lowest points.
     With ``cfg.soil`` "auto", a soil that stands on the rows only is no soil."""
     clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
-    if not has_soil:
+    if cfg.soil == "absent":
         return _base_without_soil(al, cfg, clusters)
     if cfg.soil == "auto" and row_y is not None and len(row_y):
         low = al[clusters.surface[labels]][:: max(1, len(al) // 400_000)]
@@ -430,13 +422,15 @@ def _measure(kept, supp, sl: _Soil, z_cap: float, row_y: np.ndarray, cfg: Locate
     ]
     ok, reasons = np.ones(len(kept), dtype=bool), {}
     failed = np.zeros(len(kept))
-    soft = SOFT_RULES if cfg.row_prior else ()
     if cfg.validate_stems:
-        ok, reasons, *rest = validate.validate_stems(
-            measured, votes, row_y, cfg.seed_spacing_m, cfg.row_tolerance_m, soft
+        ok, reasons, failed = validate.validate_stems(
+            measured,
+            votes,
+            row_y,
+            cfg.seed_spacing_m,
+            cfg.row_tolerance_m,
+            SOFT_RULES if cfg.row_prior else (),
         )
-        if rest:
-            failed = rest[0]
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
