@@ -411,11 +411,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mg.add_argument("-o", "--out", required=True, metavar="MERGED.ply")
 
+    from mission.cli_batch import add_parser as add_batch
     from mission.cli_flight import add_parsers
     from mission.cli_process import add_parser as add_process
 
     add_parsers(sub)
     add_process(sub)
+    add_batch(sub)
     sub.add_parser(
         "sitl",
         help="the simulator (python -m sitl): the vehicle; `sitl field`: simulated fields",
@@ -455,6 +457,10 @@ def main(argv: list[str] | None = None) -> int:
             from mission import cli_process
 
             return cli_process.cmd_process(args, UserError)
+        if args.command == "batch":
+            from mission import cli_batch
+
+            return cli_batch.cmd_batch(args, UserError)
         return cmd_sitl(args, rest)
     except (UserError, ProcessingError, PlotError) as exc:
         print(f"survey: error: {exc}", file=sys.stderr)

@@ -95,7 +95,7 @@ def main(
         )
     log.info("locate %s with %s", cloud_path, cfg)
     with contextlib.ExitStack() as stack:
-        painter = stack.enter_context(report.Painter()) if picture else None
+        painter = stack.enter_context(report.painter()) if picture else None
         return _run(
             cfg,
             Path(cloud_path),
@@ -129,7 +129,8 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
     if cloud.georef is not None:
         pm = georeference(pm, cloud.georef)
     pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
-    out_dir.mkdir(parents=True, exist_ok=True)
+    final_dir = out_dir
+    out_dir = _staging(final_dir)  # the map's files go into place together
     written = {}
     t1 = time.perf_counter()
     if progress:
@@ -162,5 +163,36 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
     written["summary"] = plantmap_io.write_summary(out_dir / "summary.json", data)
     written["plants_csv"] = write_text(
         out_dir / "plants.csv", plantmap_io.plants_csv(pm)
-    )  # last: the map is complete
-    return written
+    )
+    return _move_into_place(written, out_dir, final_dir)
+
+
+STAGING = ".locate.tmp"
+
+
+def _staging(out_dir: Path) -> Path:
+    """A fresh hidden folder in ``out_dir`` where the map's files are written
+    (one left by a run that was killed is removed first)."""
+    import shutil
+
+    stage = out_dir / STAGING
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir(parents=True)
+    return stage
+
+
+def _move_into_place(written: dict, stage: Path, out_dir: Path) -> dict[str, Path]:
+    """Each written file renamed from the staging folder into ``out_dir``,
+    plants.csv last (a map with its plants.csv is complete), then the folder
+    removed: an interrupted run leaves either the old map or the new one's files
+    beside its staging folder, never a plants.csv of a map half written."""
+    import os
+
+    final = {}
+    for key in sorted(written, key=lambda k: k == "plants_csv"):
+        dst = out_dir / Path(written[key]).name
+        os.replace(written[key], dst)
+        final[key] = dst
+    stage.rmdir()
+    return final

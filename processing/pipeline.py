@@ -380,6 +380,36 @@ def process(
     return data
 
 
+def locate_cloud(
+    cloud: str | Path, cfg, out_dir: str | Path, progress=None
+) -> list[str]:
+    """`survey locate` as a stage recorded in ``out_dir/manifest.json``: redone only
+    when the cloud or the configuration changed (or its outputs did). Returns the
+    stages that did work: ``["locate"]``, or none when it was current."""
+    from dataclasses import asdict
+
+    from processing import locate
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    st = _Stages(out, progress)
+    outputs = [out / "plants.csv", out / "summary.json"]
+
+    def do_locate():
+        written = locate.main(
+            cfg,
+            Path(cloud),
+            out,
+            progress=lambda stage, k, n: st.progress("locate", k, n, stage),
+        )
+        return {"written": {k: str(v) for k, v in written.items()}}
+
+    st.run(
+        "locate", {"cloud": Path(cloud)}, {"config": asdict(cfg)}, do_locate, outputs
+    )
+    return [k for k, v in st.timings.items() if v > 0]
+
+
 def _georegister(out: Path, fr: dict, rec: dict, track, origin, s) -> dict:
     """The Sim3 from the model to the frames' GPS, with the camera clock's offset
     estimated from the camera centres first; frames.csv gets the corrected times."""

@@ -90,6 +90,7 @@ def summary(pm: PlantMap, config: dict, source: str) -> dict:
         "gaps": sum(r.gaps for r in pm.rows),
         "probable_doubles": [p.plant_id for p in pm.plants if p.probable_double],
         "height_m": pm.stats.get("height_m", {}),
+        "spacing_m": spacing_stats(pm),
         "height_base": pm.stats.get("height_base", "soil"),
         # the map held against the planter (processing/selfcheck.py)
         "self_check": pm.stats.get("self_check", {}),
@@ -99,6 +100,27 @@ def summary(pm: PlantMap, config: dict, source: str) -> dict:
             if k not in ("height_m", "timings_s", "self_check")
         },
         "timings_s": pm.stats.get("timings_s", {}),
+    }
+
+
+def spacing_stats(pm: PlantMap) -> dict:
+    """The spacing of neighbours along each row (metres): mean, SD and their ratio,
+    the coefficient of variation an agronomist reads as the stand's uniformity
+    (a planter's spacing CV; emergence gaps and doubles raise it)."""
+    gaps = []
+    for r in pm.rows:
+        xyz = np.array([[p.x, p.y, p.z] for p in pm.plants if p.row == r.row])
+        if len(xyz) >= 2:
+            gaps.append(np.diff(np.sort(pm.frame.to_aligned(xyz)[:, 0])))
+    d = np.concatenate(gaps) if gaps else np.empty(0)
+    if len(d) < 2:
+        return {"mean": None, "sd": None, "cv": None, "neighbours": int(len(d))}
+    mean, sd = float(np.mean(d)), float(np.std(d, ddof=1))
+    return {
+        "mean": round(mean, 4),
+        "sd": round(sd, 4),
+        "cv": round(sd / mean, 4) if mean > 0 else None,
+        "neighbours": int(len(d)),
     }
 
 

@@ -46,6 +46,26 @@ class Painter:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+class InlinePainter(Painter):
+    """The same pictures drawn in this process: where no child process may start
+    (a daemonic worker process, as dask's are by default)."""
+
+    def __enter__(self) -> InlinePainter:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(
+            1
+        )  # matplotlib's Agg canvas, off the main thread
+        return self
+
+
+def painter() -> Painter:
+    """A Painter process where this process may start one, else an InlinePainter."""
+    import multiprocessing
+
+    return InlinePainter() if multiprocessing.current_process().daemon else Painter()
+
+
 def write_report(path: Path, pm: PlantMap, title: str = "") -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

@@ -31,6 +31,29 @@ def field_dir(tmp_path_factory, cloud1_small):
     return d
 
 
+ORBIT_GPS_OFFSET = (0.6, -1.3, 0.2)  # the GPS's common error, metres east, north, up
+
+
+@pytest.fixture(scope="session")
+def orbit_survey(tmp_path_factory):
+    """A survey's files without a flight (sitl.orbit_video): a real MP4 of one lap
+    of the stand-count plot at 960x540 and its flight log, with a common GPS error
+    (no wander about it: what a wandering GPS costs is the end-to-end test's)."""
+    from pathlib import Path
+
+    from mission.plot import read_plot
+    from sitl.orbit_video import OrbitVideo, make
+
+    plot = (
+        Path(__file__).resolve().parents[1] / "flightplans" / "stand_count_plot.geojson"
+    )
+    return make(
+        read_plot(plot),
+        tmp_path_factory.mktemp("orbit"),
+        OrbitVideo(frame_size=(960, 540), seconds=12.0, gps_offset_m=ORBIT_GPS_OFFSET),
+    )
+
+
 # --- the simulated vehicle over a real UDP link ---------------------------------------
 
 

@@ -20,26 +20,15 @@ import pytest
 
 from mission.cli import main
 from mission.plot import read_plot
-from sitl.orbit_video import OrbitVideo, make
+from tests.conftest import ORBIT_GPS_OFFSET as OFFSET
 
 ROOT = Path(__file__).resolve().parents[2]
 PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
-OFFSET = (0.6, -1.3, 0.2)  # the GPS's common error, metres east, north, up
-# (no wander about it here: what a wandering GPS costs is the end-to-end test's)
 
 
 @pytest.fixture(scope="module")
-def survey(tmp_path_factory):
-    d = tmp_path_factory.mktemp("orbit")
-    return make(
-        read_plot(PLOT),
-        d,
-        OrbitVideo(
-            frame_size=(960, 540),
-            seconds=12.0,
-            gps_offset_m=OFFSET,
-        ),
-    )
+def survey(orbit_survey):
+    return orbit_survey
 
 
 @pytest.fixture(scope="module")
