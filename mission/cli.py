@@ -414,10 +414,12 @@ def build_parser() -> argparse.ArgumentParser:
     from mission.cli_batch import add_parser as add_batch
     from mission.cli_flight import add_parsers
     from mission.cli_process import add_parser as add_process
+    from mission.cli_season import add_parser as add_season
 
     add_parsers(sub)
     add_process(sub)
     add_batch(sub)
+    add_season(sub)
     sub.add_parser(
         "sitl",
         help="the simulator (python -m sitl): the vehicle; `sitl field`: simulated fields",
@@ -461,6 +463,10 @@ def main(argv: list[str] | None = None) -> int:
             from mission import cli_batch
 
             return cli_batch.cmd_batch(args, UserError)
+        if args.command == "season":
+            from mission import cli_season
+
+            return cli_season.cmd_season(args, UserError)
         return cmd_sitl(args, rest)
     except (UserError, ProcessingError, PlotError) as exc:
         print(f"survey: error: {exc}", file=sys.stderr)

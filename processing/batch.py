@@ -100,6 +100,9 @@ def run_survey(job: SurveyJob, farm_dir: str) -> dict:
     marker.write_text(f"{socket.gethostname()} {os.getpid()}\n")
     t0 = time.perf_counter()
     emit = _emitter(job)
+    # the map's self-check warnings go to farm.csv, by survey, not to the worker's
+    # console where no survey is named
+    logging.getLogger("processing.locate").setLevel(logging.ERROR)
     try:
         ran = _stages(job, out, emit)
         status, error = "done", ""

@@ -167,7 +167,7 @@ def farm_png(rows: list[FarmRow], rings: list) -> bytes:
 
     fig = Figure(figsize=(13, 6))
     FigureCanvasAgg(fig)
-    ax, bx = fig.add_axes((0.05, 0.1, 0.42, 0.8)), fig.add_axes((0.6, 0.3, 0.38, 0.6))
+    ax, bx = fig.add_axes((0.04, 0.1, 0.44, 0.8)), fig.add_axes((0.6, 0.36, 0.38, 0.55))
     dens = [r.plants_per_ha for r in rows if r.plants_per_ha]
     lo, hi = (min(dens), max(dens)) if dens else (0.0, 1.0)
     norm = colors.Normalize(lo * 0.95, hi * 1.05 if hi > lo else lo * 1.05 + 1)

@@ -23,7 +23,7 @@ from processing.localization.density_method import locate as locate_density
 from processing.localization.voting_method import locate as locate_voting
 from processing.plants import PlantMap
 
-log = logging.getLogger("processing")
+log = logging.getLogger("processing.locate")
 METHODS = {"voting": locate_voting, "density": locate_density}
 AUTO_LOW_SHARE = 0.08  # of the plant points in the canopy's lowest quarter
 

@@ -43,6 +43,13 @@ def _field(argv: list[str]) -> int:
         default="ply",
         choices=["ply", "las", "laz", "npy", "pcd", "xyz", "csv", "txt"],
     )
+    p.add_argument(
+        "--days-after-planting",
+        type=float,
+        metavar="D",
+        help="the same field on this day of its season (sitl/season.py): plants "
+        "emerged, grown, some late, some lost; the truth keeps each plant's id",
+    )
     p.add_argument("-o", "--out", required=True, metavar="DIR")
     args = p.parse_args(argv)
     if args.family:
@@ -54,7 +61,28 @@ def _field(argv: list[str]) -> int:
             print("sitl: error: --points must be at least 1000", file=sys.stderr)
             return 2
         spec = spec.with_(n_points=args.points)
+    if args.days_after_planting is not None:
+        from sitl.season import season_spec
+
+        spec = season_spec(spec)
     fld = make_field(spec)
+    if args.days_after_planting is not None:
+        if not 0 <= args.days_after_planting <= 200:
+            print(
+                "sitl: error: --days-after-planting must be within 0..200",
+                file=sys.stderr,
+            )
+            return 2
+        from sitl.season import grow
+
+        fld = grow(fld, args.days_after_planting)
+        if not fld.plants:
+            print(
+                f"sitl: error: no plant has emerged {args.days_after_planting:g} days "
+                "after planting",
+                file=sys.stderr,
+            )
+            return 2
     sc = sample_cloud(fld)
     paths = write_field(Path(args.out), fld, sc, args.format)
     n_groups = sum(1 for t in sc.truth if t["double_of"] < 0)
@@ -192,6 +220,13 @@ def _vehicle_parser() -> argparse.ArgumentParser:
         help="the camera clock's rate error (default 50 ppm)",
     )
     c.add_argument("--no-shadows", action="store_true")
+    c.add_argument(
+        "--days-after-planting",
+        type=float,
+        metavar="D",
+        help="the plot's field on this day of its season (sitl/season.py): plants "
+        "emerged, grown, some late, some lost (default: the plot's crop as drawn)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no console log")
     return p
 
@@ -212,7 +247,9 @@ def _camera(a, ap, p):
         plot = read_plot(a.plot)
     except PlotError as e:
         p.error(str(e))
-    world = World(plot, a.seed)
+    if a.days_after_planting is not None and not 0 <= a.days_after_planting <= 200:
+        p.error("--days-after-planting must be within 0..200")
+    world = World(plot, a.seed, a.days_after_planting)
     sd = Path(a.sd_card)
     write_truth(world, sd)
     cfg = CameraConfig(
@@ -225,6 +262,7 @@ def _camera(a, ap, p):
         a.lens_k1,
         not a.no_shadows,
         drift_ppm=a.camera_drift_ppm,
+        days_after_planting=a.days_after_planting,
     )
     return CameraComponent(ap, cfg, world.frame)
 

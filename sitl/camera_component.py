@@ -44,6 +44,7 @@ class CameraConfig:
     shadows: bool = True
     start_latency_s: float = 0.25
     drift_ppm: float = 50.0
+    days_after_planting: float | None = None  # None: the plot's crop as drawn
 
 
 def _q(roll, pitch, yaw):
@@ -68,7 +69,13 @@ class CameraComponent:
         self.intr = Intrinsics(cfg.width_px, cfg.height_px)
         self.world_frame = world_frame  # LocalFrame about the plot centre
         self.recorder = Recorder(
-            cfg.plot_path, cfg.seed, cfg.width_px, cfg.height_px, cfg.k1, cfg.shadows
+            cfg.plot_path,
+            cfg.seed,
+            cfg.width_px,
+            cfg.height_px,
+            cfg.k1,
+            cfg.shadows,
+            cfg.days_after_planting,
         )
         self.pitch_deg, self.yaw_deg = -45.0, 0.0  # gimbal, absolute (earth frame)
         self.commanded_pitch_deg = -45.0

@@ -43,16 +43,17 @@ class OrbitVideo:
     gps_walk_s: float = 60.0
     home_alt_amsl_m: float = 240.0
     seed: int = 0
+    days_after_planting: float | None = None  # the plot's field on that day
 
 
 def _render_one(args):
-    plot, world_seed, w, h, pose, k = args
+    plot, world_seed, dap, w, h, pose, k = args
     global _WORLD
     from sitl.camera import Intrinsics, render
     from sitl.world import World
 
-    if _WORLD is None or _WORLD[0] != (plot, world_seed):
-        _WORLD = ((plot, world_seed), World(plot, seed=world_seed))
+    if _WORLD is None or _WORLD[0] != (plot, world_seed, dap):
+        _WORLD = ((plot, world_seed, dap), World(plot, world_seed, dap))
     return render(_WORLD[1], Intrinsics(w, h), pose, rng=np.random.default_rng(k))
 
 
@@ -86,7 +87,9 @@ def make(
     for k in range(n):
         e, nn, yaw = state(o.latency_s + k / o.fps)
         poses.append(Pose((e, nn, o.alt_m), yaw, pitch, 0.0, rate))
-    jobs = [(plot, o.seed, w, h, p, k) for k, p in enumerate(poses)]
+    jobs = [
+        (plot, o.seed, o.days_after_planting, w, h, p, k) for k, p in enumerate(poses)
+    ]
     if workers > 1:
         import multiprocessing as mp
 
@@ -103,7 +106,7 @@ def make(
         vw.write(img)
     vw.release()
     tmp.replace(video)
-    write_truth(World(plot, seed=o.seed), out / "sd")
+    write_truth(World(plot, o.seed, o.days_after_planting), out / "sd")
 
     # the log: 10 Hz from 2 s before the recording to 2 s after it
     survey = out / "survey"

@@ -38,6 +38,7 @@ def _worker(
     height: int,
     k1: float,
     shadows: bool,
+    days_after_planting: float | None,
     jobs: mp.Queue,
     done: mp.Queue,
 ) -> None:
@@ -47,7 +48,7 @@ def _worker(
     from sitl.camera import Intrinsics, Look, Pose, render
     from sitl.world import World
 
-    world = World(read_plot(plot_path), seed)
+    world = World(read_plot(plot_path), seed, days_after_planting)
     intr = Intrinsics(width, height, k1=k1)
     look = Look(shadows=shadows)
     rng = np.random.default_rng(seed + 55)
@@ -135,6 +136,7 @@ class Recorder:
         height: int,
         k1: float = 0.0,
         shadows: bool = True,
+        days_after_planting: float | None = None,
     ):
         ctx = mp.get_context("spawn")
         self._jobs, self._done = ctx.Queue(), ctx.Queue()
@@ -147,6 +149,7 @@ class Recorder:
                 height,
                 k1,
                 shadows,
+                days_after_planting,
                 self._jobs,
                 self._done,
             ),

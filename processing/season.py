@@ -1,0 +1,437 @@
+"""`survey season`: one plot's maps of several dates, each plant followed across them.
+
+1. **Register** each map to the plants already followed (rigidly, in the plane: the
+   GPS puts each flight's map somewhere else by a metre or two, and turns it a little).
+   The turn comes from the rows' directions; the shift from a vote of every pair of
+   plants within ``SEARCH_M``: the true shift is the one most plants agree on (a shift
+   by a row or a seed spacing loses the plot's edge rows and the seeding's irregular
+   spacing). It is refined by least squares on the pairs it matches.
+2. **Match** one-to-one (the Hungarian assignment) within a gate of half a seed
+   spacing: the assignment keeps a double's two plants apart. A plant of the new map matched to none starts a
+   new season id.
+3. **Read each plant's story**: found on a date, or missing; missing before it is first
+   found is "not yet emerged" (a late emerger when an earlier map saw that place),
+   missing after it was last found is "lost", and missing between two finds is "missed"
+   (the map's miss, not the plant's). Where a survey folder has its cloud, a plant
+   missing from a map is looked for in that map's cloud: vegetation standing at its
+   place makes it "missed" (the map missed it), not lost nor late.
+
+Pure functions over arrays and dataclasses; reading the maps and writing the outputs
+are at the bottom.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from processing.errors import ProcessingError
+
+SEARCH_M = 3.0  # the largest shift between two flights' maps: twice a single-
+# frequency GPS's common error (1-1.5 m) plus the plot's own placement
+VOTE_BIN_M = 0.02  # the shift vote's resolution: a stem position's error
+GATE_SEED_SPACINGS = 0.5  # a match is nearer than this many seed spacings: half
+# way to the next seed; the one-to-one assignment, not the gate, keeps a double's
+# two plants apart (a seedling's stem is placed to a few cm, and moves as it grows)
+PRESENT_ABOVE_M = 0.02  # vegetation in a cloud: points this far over the local soil
+# ... up to half the plants' median height, within these bounds: the stalk below
+# the lowest leaves (maize's lowest leaves spread from 10-20 cm up once it is past
+# V6, a seedling's within its few centimetres)
+PRESENT_BAND_MIN_M = 0.04
+PRESENT_BAND_MAX_M = 0.15
+PRESENT_RADIUS_SEED_SPACINGS = 0.25  # ... within this of the plant's place
+PRESENT_SEPARATION = 2.0  # a cloud tells a plant from an empty place when the
+# evidence at four in five of its map's plants is twice that at four in five gaps
+PRESENT_MIN_POINTS = 3  # ... at least this many (a floor under the threshold each
+# map gives itself: a cloud's noise leaves a point or two anywhere)
+
+
+class SeasonError(ProcessingError):
+    """Maps that cannot make a season (the CLI exits 2)."""
+
+
+@dataclass(frozen=True)
+class DatedMap:
+    """One flight's plant map in the season's frame (ENU metres about ``origin``)."""
+
+    date: dt.date
+    source: str
+    xy_m: np.ndarray  # (n, 2) stem positions, east and north
+    height_m: np.ndarray
+    row: np.ndarray
+    seed_spacing_m: float
+    plant_id: np.ndarray  # the map's own plant ids (its plants.csv)
+    # is a plant standing at this place (in this map's own frame, as xy_m)? From the
+    # map's cloud; None where there is no cloud to look in
+    look: object | None = None
+
+
+@dataclass(frozen=True)
+class Registration:
+    rotation_deg: float
+    shift_m: tuple[float, float]
+    matched: int
+    plants: int
+
+
+@dataclass
+class Track:
+    """One plant through the season."""
+
+    season_id: int
+    # date index -> (x, y, height, row, the map's plant_id)
+    found: dict = field(default_factory=dict)
+
+    def position(self) -> np.ndarray:
+        return np.mean([v[:2] for v in self.found.values()], axis=0)
+
+
+# --- registration --------------------------------------------------------------
+
+
+def row_angle(xy: np.ndarray, row: np.ndarray) -> float:
+    """The rows' direction (radians, modulo pi): the median of each row's principal
+    axis."""
+    angles, weights = [], []
+    for r in np.unique(row):
+        p = xy[row == r]
+        if len(p) < 3:
+            continue
+        c = p - p.mean(axis=0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        angles.append(math.atan2(vt[0, 1], vt[0, 0]) % math.pi)
+        weights.append(len(p))
+    if not angles:
+        c = xy - xy.mean(axis=0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        return math.atan2(vt[0, 1], vt[0, 0]) % math.pi
+    a = np.array(angles)
+    ref = a[np.argmax(weights)]
+    a = ref + (a - ref + math.pi / 2) % math.pi - math.pi / 2  # about one row's
+    return float(np.median(a))
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _vote_shift(ref: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The shift that most pairs (ref - moved, within SEARCH_M) agree on."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(ref)
+    diffs = []
+    for i, nb in enumerate(tree.query_ball_point(moved, SEARCH_M)):
+        if nb:
+            diffs.append(ref[nb] - moved[i])
+    if not diffs:
+        return np.zeros(2)
+    d = np.concatenate(diffs)
+    n = int(math.ceil(2 * SEARCH_M / VOTE_BIN_M))
+    h, xe, ye = np.histogram2d(
+        d[:, 0], d[:, 1], bins=n, range=[[-SEARCH_M, SEARCH_M]] * 2
+    )
+    from scipy.ndimage import uniform_filter
+
+    h = uniform_filter(h, size=3, mode="constant")  # a stem's error spans bins
+    i, j = np.unravel_index(np.argmax(h), h.shape)
+    return np.array([(xe[i] + xe[i + 1]) / 2, (ye[j] + ye[j + 1]) / 2])
+
+
+def _pairs(a: np.ndarray, b: np.ndarray, gate: float):
+    """One-to-one pairs of ``a`` and ``b`` nearer than ``gate`` (Hungarian)."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial import cKDTree
+
+    if not len(a) or not len(b):
+        return np.zeros(0, int), np.zeros(0, int)
+    d = cKDTree(a).sparse_distance_matrix(cKDTree(b), gate, output_type="coo_matrix")
+    if d.nnz == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    big = 1e6
+    cost = np.full((len(a), len(b)), big)
+    cost[d.row, d.col] = d.data
+    ia, ib = linear_sum_assignment(cost)
+    ok = cost[ia, ib] < big
+    return ia[ok], ib[ok]
+
+
+def register(
+    ref_xy: np.ndarray,
+    ref_angle: float,
+    xy: np.ndarray,
+    angle: float,
+    gate: float,
+) -> tuple[np.ndarray, np.ndarray, Registration]:
+    """The rigid motion (R, t) that puts ``xy`` onto ``ref_xy``: x' = R x + t."""
+    best = None
+    centre = xy.mean(axis=0)
+    for flip in (0.0, math.pi):  # a row's direction has no sign
+        theta = ref_angle - angle + flip
+        R = _rot(theta)
+        moved = (xy - centre) @ R.T + ref_xy.mean(axis=0)
+        t = _vote_shift(ref_xy, moved)
+        R_all, t_all = R, ref_xy.mean(axis=0) - R @ centre + t
+        for _ in range(3):  # least squares on the matched pairs
+            cur = xy @ R_all.T + t_all
+            ia, ib = _pairs(ref_xy, cur, gate)
+            if len(ia) < 3:
+                break
+            R_all, t_all = _kabsch(xy[ib], ref_xy[ia])
+        ia, ib = _pairs(ref_xy, xy @ R_all.T + t_all, gate)
+        if best is None or len(ia) > best[2]:
+            best = (R_all, t_all, len(ia))
+    R, t, m = best
+    deg = math.degrees(math.atan2(R[1, 0], R[0, 0]))
+    return (
+        R,
+        t,
+        Registration(round(deg, 3), (round(t[0], 3), round(t[1], 3)), m, len(xy)),
+    )
+
+
+def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    R = vt.T @ np.diag([1.0, d]) @ u.T
+    return R, cd - R @ cs
+
+
+# --- following the plants ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Season:
+    dates: tuple[dt.date, ...]
+    sources: tuple[str, ...]
+    tracks: tuple[Track, ...]
+    status: dict  # (season_id, date index) -> found|missed|not_emerged|lost
+    registrations: tuple[Registration, ...]
+    seed_spacing_m: float
+
+
+def follow(maps: list[DatedMap]) -> Season:
+    """Every plant of the maps (in date order) with a season id."""
+    maps = sorted(maps, key=lambda m: m.date)
+    if len({m.date for m in maps}) != len(maps):
+        raise SeasonError("two maps have the same date: a season needs one a date")
+    spacing = float(np.median([m.seed_spacing_m for m in maps]))
+    gate = GATE_SEED_SPACINGS * spacing
+    tracks: list[Track] = []
+    regs = []
+    placed = []  # each map's xy in the season frame
+    motions = []  # each map's (R, t): season = R @ own + t
+    ref_angle = row_angle(maps[0].xy_m, maps[0].row)
+    for k, m in enumerate(maps):
+        if k == 0:
+            R, t = np.eye(2), np.zeros(2)
+            regs.append(Registration(0.0, (0.0, 0.0), len(m.xy_m), len(m.xy_m)))
+        else:
+            known = np.array([t.position() for t in tracks])
+            R, t, reg = register(
+                known, ref_angle, m.xy_m, row_angle(m.xy_m, m.row), gate
+            )
+            regs.append(reg)
+        xy = m.xy_m @ R.T + t
+        placed.append(xy)
+        motions.append((R, t))
+        known = np.array([t.position() for t in tracks]).reshape(-1, 2)
+        ia, ib = _pairs(known, xy, gate)
+        taken = set(ib.tolist())
+        for a, b in zip(ia, ib):
+            tracks[a].found[k] = (
+                *xy[b],
+                m.height_m[b],
+                int(m.row[b]),
+                int(m.plant_id[b]),
+            )
+        for b in range(len(xy)):
+            if b not in taken:
+                tr = Track(len(tracks))
+                tr.found[k] = (*xy[b], m.height_m[b], int(m.row[b]), int(m.plant_id[b]))
+                tracks.append(tr)
+    status = _stories(maps, placed, motions, tracks, spacing)
+    return Season(
+        tuple(m.date for m in maps),
+        tuple(m.source for m in maps),
+        tuple(tracks),
+        status,
+        tuple(regs),
+        spacing,
+    )
+
+
+def _stories(maps, placed, motions, tracks, spacing) -> dict:
+    """found / missed / not_emerged / lost / missing / outside for every plant and
+    date. Missing after its last find is "lost" when the clouds show nothing there
+    on a date after it, or when two maps or more miss it (two misses of one plant
+    are as rare as a map's miss rate squared); one map's miss that its cloud cannot
+    tell from a loss is "missing"."""
+    hull = [_extent(xy, spacing) for xy in placed]
+    n = len(maps)
+    status = {}
+    for tr in tracks:
+        first, last = min(tr.found), max(tr.found)
+        pos = tr.position()
+        looks = {}
+        for k in range(n):
+            if k in tr.found:
+                status[tr.season_id, k] = "found"
+            elif first < k < last:
+                status[tr.season_id, k] = "missed"
+            elif not hull[k](pos):
+                status[tr.season_id, k] = "outside"  # that flight's map ends short
+            else:
+                looks[k] = _vegetation(maps[k], motions[k], pos)
+        after = [k for k in looks if k > last]
+        gone = len(after) >= 2 or any(looks[k] is False for k in after)
+        for k, seen in looks.items():
+            if seen:
+                s = "missed"  # standing there: the map missed it
+            elif k < first:
+                s = "not_emerged"
+            else:
+                s = "lost" if gone else "missing"
+            status[tr.season_id, k] = s
+    return status
+
+
+def _extent(xy: np.ndarray, spacing: float):
+    """Is a point within the map's plants (its rectangle along the rows, grown by
+    a seed spacing)?"""
+    if len(xy) < 3:
+        return lambda p: False
+    c = xy.mean(axis=0)
+    _, _, vt = np.linalg.svd(xy - c, full_matrices=False)
+    uv = (xy - c) @ vt.T
+    lo, hi = uv.min(axis=0) - spacing, uv.max(axis=0) + spacing
+    return lambda p: bool(np.all((lo <= (p - c) @ vt.T) & ((p - c) @ vt.T <= hi)))
+
+
+def _vegetation(m: DatedMap, motion, pos: np.ndarray) -> bool | None:
+    """Does the map's cloud show a plant standing at ``pos`` (season frame)? None
+    where it cannot tell (no cloud, or one that does not part plants from gaps)."""
+    if m.look is None:
+        return None
+    R, t = motion
+    return m.look(R.T @ (pos - t))
+
+
+# --- what the season says ------------------------------------------------------
+
+
+def days(d: dt.date, d0: dt.date) -> int:
+    return (d - d0).days
+
+
+def growth_rate_cm_per_day(tr: Track, dates) -> float | None:
+    """The slope of the plant's height over the dates it was found (least squares)."""
+    if len(tr.found) < 2:
+        return None
+    t = np.array([days(dates[k], dates[0]) for k in sorted(tr.found)], float)
+    h = np.array([tr.found[k][2] for k in sorted(tr.found)], float)
+    if np.ptp(t) == 0:
+        return None
+    return float(np.polyfit(t, h, 1)[0] * 100.0)
+
+
+def late(season: Season, tr: Track) -> bool:
+    return any(
+        season.status[tr.season_id, k] == "not_emerged"
+        for k in range(len(season.dates))
+    )
+
+
+def lost(season: Season, tr: Track) -> bool:
+    return any(
+        season.status[tr.season_id, k] == "lost" for k in range(len(season.dates))
+    )
+
+
+def summary(season: Season) -> dict:
+    dates = season.dates
+    n = len(dates)
+    st = season.status
+    stand = [
+        sum(st[t.season_id, k] == "found" for t in season.tracks) for k in range(n)
+    ]
+    heights = [[t.found[k][2] for t in season.tracks if k in t.found] for k in range(n)]
+    first_seen = [min(t.found) for t in season.tracks]
+    emerged_by = [sum(f == k for f in first_seen) for k in range(n)]
+    lates = [t for t in season.tracks if late(season, t)]
+    losts = [t for t in season.tracks if lost(season, t)]
+    rates = [growth_rate_cm_per_day(t, dates) for t in season.tracks]
+    rates = [r for r in rates if r is not None]
+    # the spread of emergence: days from the first date to a plant's first find
+    emergence_days = [days(dates[min(t.found)], dates[0]) for t in season.tracks]
+
+    def lost_between(k):
+        return sum(
+            1
+            for t in losts
+            if st[t.season_id, k] != "lost"
+            and k + 1 < n
+            and st[t.season_id, k + 1] == "lost"
+        )
+
+    return {
+        "dates": [d.isoformat() for d in dates],
+        "maps": list(season.sources),
+        "plants": len(season.tracks),
+        "registration": [
+            {
+                "date": d.isoformat(),
+                "rotation_deg": r.rotation_deg,
+                "shift_m": list(r.shift_m),
+                "matched": r.matched,
+                "plants": r.plants,
+            }
+            for d, r in zip(dates, season.registrations)
+        ],
+        "stand": {
+            "count": dict(zip((d.isoformat() for d in dates), stand)),
+        },
+        "emergence": {
+            "first_found_by_date": dict(
+                zip((d.isoformat() for d in dates), emerged_by)
+            ),
+            "spread_days_sd": round(float(np.std(emergence_days)), 2),
+            "late_emergers": len(lates),
+            "late_ids": [t.season_id for t in lates],
+        },
+        "growth": {
+            "height_mean_m": {
+                d.isoformat(): round(float(np.mean(h)), 4) if h else None
+                for d, h in zip(dates, heights)
+            },
+            "height_cv": {
+                d.isoformat(): round(float(np.std(h) / np.mean(h)), 4)
+                if len(h) > 1 and np.mean(h) > 0
+                else None
+                for d, h in zip(dates, heights)
+            },
+            "rate_cm_per_day_mean": round(float(np.mean(rates)), 3) if rates else None,
+            "rate_cm_per_day_sd": round(float(np.std(rates)), 3) if rates else None,
+        },
+        "losses": {
+            "lost": len(losts),
+            "lost_ids": [t.season_id for t in losts],
+            "between_dates": {
+                f"{dates[k].isoformat()}..{dates[k + 1].isoformat()}": lost_between(k)
+                for k in range(n - 1)
+            },
+        },
+        "uniformity": {
+            "emergence_sd_days": round(float(np.std(emergence_days)), 2),
+            "height_cv_last": (
+                round(float(np.std(heights[-1]) / np.mean(heights[-1])), 4)
+                if len(heights[-1]) > 1
+                else None
+            ),
+        },
+    }

@@ -1,0 +1,449 @@
+"""Reading the maps of a season and writing what it found.
+
+A map is a survey folder (its plants.csv and summary.json; the cloud beside them,
+if there, to look again where a plant is missing) or a plants.geojson, each with
+its flight date: ``MAP@YYYY-MM-DD``, else a folder named by its date (what
+`survey batch` writes: FARM_DIR/<plot>/<date>/), else the survey's flight log.
+
+season.csv      a row per plant and date: season_id, date, status (found, missed,
+                not_emerged, lost, outside), position, height, row
+season.geojson  a Point per plant with its history
+season.json     emergence, growth, losses, late emergers, uniformity, registration
+season.png      stand and height over the dates; the plants by growth rate, the
+                lost and late ones marked
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import io
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from processing.atomic import atomic_path, write_text
+from processing.season import (
+    PRESENT_ABOVE_M,
+    PRESENT_BAND_MAX_M,
+    PRESENT_BAND_MIN_M,
+    PRESENT_MIN_POINTS,
+    PRESENT_RADIUS_SEED_SPACINGS,
+    PRESENT_SEPARATION,
+    DatedMap,
+    Season,
+    SeasonError,
+    growth_rate_cm_per_day,
+    late,
+    lost,
+    summary,
+)
+
+DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
+
+
+@dataclass(frozen=True)
+class _Raw:
+    date: dt.date
+    source: str
+    lat_lon: np.ndarray | None  # (n, 2) or None
+    xy_own: np.ndarray  # (n, 2) the map's x, y in its cloud's units
+    height_m: np.ndarray
+    row: np.ndarray
+    plant_id: np.ndarray
+    units_per_m: float
+    seed_spacing_m: float | None
+    cloud: Path | None
+
+
+def parse_arg(arg: str) -> tuple[Path, dt.date | None]:
+    path, _, date = arg.rpartition("@") if "@" in arg else (arg, "", "")
+    if not path:
+        path, date = arg, ""
+    d = None
+    if date:
+        try:
+            d = dt.date.fromisoformat(date)
+        except ValueError:
+            raise SeasonError(f"{arg}: {date!r} is not a date (YYYY-MM-DD)") from None
+    return Path(path), d
+
+
+def _date_of(path: Path, given: dt.date | None) -> dt.date:
+    if given is not None:
+        return given
+    folder = path if path.is_dir() else path.parent
+    if DATE_RE.match(folder.name):
+        return dt.date.fromisoformat(folder.name)
+    log = folder / "flight.csv"
+    if log.is_file():
+        with open(log, newline="") as fh:
+            for row in csv.DictReader(fh):
+                t = (row.get("time_utc") or "").strip()
+                if t:
+                    return dt.date.fromisoformat(t[:10])
+    raise SeasonError(
+        f"{path}: no flight date (give it as {path}@YYYY-MM-DD, or keep the "
+        "survey in a folder named by its date)"
+    )
+
+
+def _read_raw(arg: str, seed_spacing_m: float | None) -> _Raw:
+    path, given = parse_arg(arg)
+    if not path.exists():
+        raise SeasonError(f"{path}: no such file or folder")
+    folder = path if path.is_dir() else path.parent
+    summary_path = folder / "summary.json"
+    meta = {}
+    if summary_path.is_file():
+        try:
+            meta = json.loads(summary_path.read_text())
+        except json.JSONDecodeError:
+            raise SeasonError(f"{summary_path}: not JSON") from None
+    upm = float(meta.get("units_per_m") or 1.0)
+    spacing = seed_spacing_m or (meta.get("parameters") or {}).get("seed_spacing_m")
+    cloud = None
+    for c in (folder / "cloud.ply", Path(meta.get("source", "")) if meta else None):
+        if c is not None and str(c) and c.is_file():
+            cloud = c
+            break
+    if path.is_dir() or path.suffix.lower() == ".csv":
+        table = path / "plants.csv" if path.is_dir() else path
+        if not table.is_file():
+            raise SeasonError(f"{path}: no plants.csv: not a survey folder")
+        with open(table, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        need = ("row", "x", "y", "height_m")
+        if rows and any(c not in rows[0] for c in need):
+            raise SeasonError(f"{table}: not a plants.csv (needs {', '.join(need)})")
+        xy = np.array([[float(r["x"]), float(r["y"])] for r in rows]).reshape(-1, 2)
+        h = np.array([float(r["height_m"]) for r in rows])
+        row = np.array([int(r["row"]) for r in rows])
+        pid = np.array([int(r.get("plant_id") or i) for i, r in enumerate(rows)])
+        ll = None
+        if rows and (rows[0].get("lat") or "").strip():
+            ll = np.array([[float(r["lat"]), float(r["lon"])] for r in rows])
+        source = str(table)
+    elif path.suffix.lower() in (".geojson", ".json"):
+        try:
+            gj = json.loads(path.read_text())
+            feats = [f for f in gj["features"] if f["geometry"]["type"] == "Point"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise SeasonError(f"{path}: not a GeoJSON of plant Points") from None
+        ll = np.array(
+            [f["geometry"]["coordinates"][1::-1] for f in feats], float
+        ).reshape(-1, 2)
+        xy = np.full((len(feats), 2), np.nan)
+        h = np.array([float(f["properties"].get("height_m", np.nan)) for f in feats])
+        row = np.array([int(f["properties"].get("row", 0)) for f in feats])
+        pid = np.array(
+            [int(f["properties"].get("plant_id", i)) for i, f in enumerate(feats)]
+        )
+        source, cloud = str(path), None
+    else:
+        raise SeasonError(f"{path}: a survey folder, plants.csv or plants.geojson")
+    if len(h) < 3:
+        raise SeasonError(f"{source}: {len(h)} plants: not a map to follow plants in")
+    if spacing is None:
+        raise SeasonError(
+            f"{path}: no seed spacing (no summary.json beside it): give --seed-spacing M"
+        )
+    return _Raw(
+        _date_of(path, given), source, ll, xy, h, row, pid, upm, float(spacing), cloud
+    )
+
+
+def read_maps(args: list[str], seed_spacing_m: float | None = None):
+    """The maps in the season's frame: ENU metres about the first map's plants
+    (lat/lon), or each map's own metres where none is georeferenced. Returns the
+    maps and the frame's origin (lat, lon) or None."""
+    from processing.georef import wgs84_to_enu
+
+    raws = [_read_raw(a, seed_spacing_m) for a in args]
+    geo = [r.lat_lon is not None for r in raws]
+    if any(geo) and not all(geo):
+        bad = [r.source for r in raws if r.lat_lon is None]
+        raise SeasonError(
+            f"{bad[0]}: not georeferenced while the other maps are: the maps of a "
+            "season must share a frame"
+        )
+    origin = None
+    if all(geo):
+        ll0 = raws[0].lat_lon.mean(axis=0)
+        origin = (float(ll0[0]), float(ll0[1]), 0.0)
+    maps = []
+    for r in raws:
+        if origin is not None:
+            lla = np.column_stack([r.lat_lon, np.zeros(len(r.lat_lon))])
+            xy = wgs84_to_enu(lla, origin)[:, :2]
+        else:
+            xy = r.xy_own / r.units_per_m
+        look = (
+            _looker(r, xy)
+            if r.cloud is not None and np.isfinite(r.xy_own).all()
+            else None
+        )
+        maps.append(
+            DatedMap(
+                r.date,
+                r.source,
+                xy,
+                r.height_m,
+                r.row,
+                r.seed_spacing_m,
+                r.plant_id,
+                look,
+            )
+        )
+    return maps, origin
+
+
+def _looker(r: _Raw, xy_m: np.ndarray):
+    """Is a plant standing at a place of this map (its xy_m frame)? True, False, or
+    None where the map's cloud cannot tell. The cloud is read on the first question.
+
+    The evidence is the count of points over the local soil within
+    PRESENT_RADIUS_SEED_SPACINGS of the place, in one of two bands: the stalk's
+    (from PRESENT_ABOVE_M to half the median plant height, within the band bounds)
+    or the whole plant's (to its tallest). Which band, and the threshold, are read
+    from the map itself: the evidence at its own plants against the evidence at the
+    empty places halfway between neighbours in a row; the band that parts them best
+    is used, with the threshold midway (geometrically); where neither parts them by
+    PRESENT_SEPARATION the cloud cannot tell. The map's plants also give the step
+    from xy_m to the cloud's x, y (a least-squares affine fit)."""
+    a = np.column_stack([xy_m, np.ones(len(xy_m))])
+    coef, *_ = np.linalg.lstsq(a, r.xy_own, rcond=None)
+    units = r.units_per_m
+    radius = PRESENT_RADIUS_SEED_SPACINGS * r.seed_spacing_m * units
+    med = float(np.median(r.height_m))
+    stalk_top = min(max(0.5 * med, PRESENT_BAND_MIN_M), PRESENT_BAND_MAX_M)
+    bands = [
+        (PRESENT_ABOVE_M * units, stalk_top * units),
+        (PRESENT_ABOVE_M * units, 1.2 * float(np.max(r.height_m)) * units),
+    ]
+    state = {}
+
+    def evidence(q: np.ndarray, band) -> np.ndarray:
+        tree, z = state["tree"], state["z"]
+        out = np.zeros(len(q), int)
+        rings = tree.query_ball_point(q, r.seed_spacing_m * units)
+        nears = tree.query_ball_point(q, radius)
+        for i, (ring, near) in enumerate(zip(rings, nears)):
+            if len(ring) < 10 or not near:
+                continue
+            dz = z[near] - np.percentile(z[ring], 10)
+            out[i] = int(np.sum((dz > band[0]) & (dz < band[1])))
+        return out
+
+    def setup() -> None:
+        from scipy.spatial import cKDTree
+
+        from processing.cloud_io import read_cloud
+
+        cloud = read_cloud(r.cloud)
+        state["z"] = cloud.xyz[:, 2]
+        state["tree"] = cKDTree(cloud.xyz[:, :2])
+        mids = []
+        for row in np.unique(r.row):
+            p = r.xy_own[r.row == row]
+            if len(p) < 2:
+                continue
+            d = p - p.mean(axis=0)
+            _, _, vt = np.linalg.svd(d, full_matrices=False)
+            p = p[np.argsort(d @ vt[0])]
+            gap = np.linalg.norm(np.diff(p, axis=0), axis=1)
+            keep = gap > 0.7 * r.seed_spacing_m * units  # not a double's gap
+            mids.append(((p[1:] + p[:-1]) / 2)[keep])
+        empty = np.vstack(mids) if mids else np.zeros((0, 2))
+        best = None
+        for band in bands:
+            pos, neg = evidence(r.xy_own, band), evidence(empty, band)
+            if len(pos) < 5 or len(neg) < 5:
+                continue
+            hi = max(float(np.percentile(pos, 20)), 1.0)
+            lo = max(float(np.percentile(neg, 80)), 1.0)
+            if best is None or hi / lo > best[0]:
+                best = (hi / lo, band, max(PRESENT_MIN_POINTS, np.sqrt(hi * lo)))
+        state["rule"] = (
+            best if best is not None and best[0] >= PRESENT_SEPARATION else None
+        )
+
+    def look(p: np.ndarray) -> bool | None:
+        if "tree" not in state:
+            setup()
+        if state["rule"] is None:
+            return None
+        _, band, threshold = state["rule"]
+        q = (np.append(p, 1.0) @ coef)[None, :]
+        return bool(evidence(q, band)[0] >= threshold)
+
+    return look
+
+
+# --- outputs -------------------------------------------------------------------
+
+
+def _lat_lon(xy: np.ndarray, origin):
+    if origin is None:
+        return None
+    from processing.georef import enu_to_wgs84
+
+    lla = enu_to_wgs84(np.column_stack([xy, np.zeros(len(xy))]), origin)
+    return lla[:, :2]
+
+
+def season_csv(season: Season, origin) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "season_id",
+            "date",
+            "status",
+            "x_m",
+            "y_m",
+            "lat",
+            "lon",
+            "height_m",
+            "row",
+            "map_plant_id",
+        ]
+    )
+    rows = []
+    for t in season.tracks:
+        mean = t.position()
+        for k, d in enumerate(season.dates):
+            f = t.found.get(k)
+            xy = np.array(f[:2]) if f else mean
+            rows.append((t.season_id, d, season.status[t.season_id, k], xy, f))
+    ll = _lat_lon(np.array([r[3] for r in rows]).reshape(-1, 2), origin)
+    for i, (sid, d, st, xy, f) in enumerate(rows):
+        w.writerow(
+            [
+                sid,
+                d.isoformat(),
+                st,
+                f"{xy[0]:.4f}",
+                f"{xy[1]:.4f}",
+                "" if ll is None else f"{ll[i, 0]:.9f}",
+                "" if ll is None else f"{ll[i, 1]:.9f}",
+                "" if f is None else f"{f[2]:.4f}",
+                "" if f is None else f[3],
+                "" if f is None else f[4],
+            ]
+        )
+    return buf.getvalue()
+
+
+def season_geojson(season: Season, origin) -> str:
+    pos = np.array([t.position() for t in season.tracks]).reshape(-1, 2)
+    ll = _lat_lon(pos, origin)
+    feats = []
+    for i, t in enumerate(season.tracks):
+        coords = [float(ll[i, 1]), float(ll[i, 0])] if ll is not None else list(pos[i])
+        found = sorted(t.found)
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {
+                    "type": "Point",
+                    "coordinates": [round(c, 9) for c in coords],
+                },
+                "properties": {
+                    "season_id": t.season_id,
+                    "first_found": season.dates[found[0]].isoformat(),
+                    "last_found": season.dates[found[-1]].isoformat(),
+                    "late": late(season, t),
+                    "lost": lost(season, t),
+                    "growth_rate_cm_per_day": growth_rate_cm_per_day(t, season.dates),
+                    "history": [
+                        {
+                            "date": d.isoformat(),
+                            "status": season.status[t.season_id, k],
+                            "height_m": None
+                            if k not in t.found
+                            else round(float(t.found[k][2]), 4),
+                        }
+                        for k, d in enumerate(season.dates)
+                    ],
+                },
+            }
+        )
+    frame = "WGS84 lon/lat" if origin is not None else "the first map's metres"
+    return json.dumps(
+        {"type": "FeatureCollection", "name": f"season ({frame})", "features": feats},
+        indent=1,
+    )
+
+
+def season_png(season: Season, path: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    s = summary(season)
+    dates = [d.isoformat() for d in season.dates]
+    fig = Figure(figsize=(13, 6))
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.06, 0.12, 0.36, 0.78))
+    stand = [s["stand"]["count"][d] for d in dates]
+    ax.plot(dates, stand, "o-", color="tab:green", label="stand (plants found)")
+    ax.set_ylabel("plants found", color="tab:green")
+    ax.set_ylim(0, max(stand) * 1.15 + 1)
+    hx = ax.twinx()
+    hm = [s["growth"]["height_mean_m"][d] or 0 for d in dates]
+    hx.plot(dates, [h * 100 for h in hm], "s--", color="tab:brown", label="mean height")
+    hx.set_ylabel("mean height (cm)", color="tab:brown")
+    ax.set_title("stand and height over the season")
+    ax.tick_params(axis="x", rotation=30)
+    bx = fig.add_axes((0.52, 0.12, 0.4, 0.78))
+    pos = np.array([t.position() for t in season.tracks]).reshape(-1, 2)
+    rate = np.array(
+        [growth_rate_cm_per_day(t, season.dates) or np.nan for t in season.tracks]
+    )
+    ok = np.isfinite(rate)
+    sc = bx.scatter(pos[ok, 0], pos[ok, 1], c=rate[ok], cmap="viridis", s=18)
+    fig.colorbar(sc, ax=bx, fraction=0.04, label="growth rate (cm/day)")
+    lo = np.array([lost(season, t) for t in season.tracks], bool)
+    la = np.array([late(season, t) for t in season.tracks], bool)
+    bx.scatter(
+        pos[lo, 0], pos[lo, 1], marker="x", c="red", s=40, label=f"lost ({lo.sum()})"
+    )
+    bx.scatter(
+        pos[la, 0],
+        pos[la, 1],
+        marker="^",
+        facecolors="none",
+        edgecolors="orange",
+        s=50,
+        label=f"late ({la.sum()})",
+    )
+    bx.set_aspect("equal")
+    bx.set_xlabel("east (m)")
+    bx.set_ylabel("north (m)")
+    bx.set_title(f"{len(season.tracks)} plants by growth rate")
+    bx.legend(loc="upper right", fontsize=8)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    return path
+
+
+def write_season(out_dir: Path, season: Season, origin) -> dict[str, Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = summary(season)
+    data["frame"] = (
+        {"enu_origin_lat_lon": list(origin[:2])} if origin is not None else "first map"
+    )
+    return {
+        "season_csv": write_text(out / "season.csv", season_csv(season, origin)),
+        "season_geojson": write_text(
+            out / "season.geojson", season_geojson(season, origin) + "\n"
+        ),
+        "season_json": write_text(
+            out / "season.json", json.dumps(data, indent=2) + "\n"
+        ),
+        "season_png": season_png(season, out / "season.png"),
+    }
