@@ -157,7 +157,41 @@ def cmd_batch(args, user_error) -> int:
     failed = [o for o in everything if o.status != "done"]
     for o in failed:
         print(f"survey: {o.source}: failed: {o.error}", file=sys.stderr)
-    return EXIT_SOME_FAILED if failed else 0
+    season_failed = _seasons(farm, outcomes)
+    return EXIT_SOME_FAILED if failed or season_failed else 0
+
+
+def _seasons(farm: Path, outcomes) -> bool:
+    """A plot surveyed on several dates ends with its season in
+    FARM_DIR/<plot>/season/. Returns whether one could not be made."""
+    from rich.console import Console
+
+    from processing.errors import ProcessingError
+    from processing.season import follow
+    from processing.season_io import read_maps, write_season
+
+    by_plot: dict[str, list] = {}
+    for o in outcomes:
+        if o.status == "done":
+            by_plot.setdefault(o.job.folder.split("/")[0], []).append(o)
+    bad = False
+    for plot, done in sorted(by_plot.items()):
+        if len({o.date for o in done}) < 2:
+            continue
+        maps = [f"{farm / o.job.folder}@{o.date}" for o in done]
+        try:
+            dated, origin = read_maps(maps)
+            season = follow(dated)
+            written = write_season(farm / plot / "season", season, origin)
+        except ProcessingError as exc:
+            print(f"survey: season of {plot}: {exc}", file=sys.stderr)
+            bad = True
+            continue
+        Console().print(
+            f"season of {done[0].name}: {len(season.tracks)} plants over "
+            f"{len(done)} dates: {written['season_json']}"
+        )
+    return bad
 
 
 @contextlib.contextmanager

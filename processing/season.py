@@ -288,10 +288,12 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
                 status[tr.season_id, k] = "outside"  # that flight's map ends short
             else:
                 looks[k] = _vegetation(maps[k], motions[k], pos)
-        after = [k for k in looks if k > last]
+        # the last date it stood there: found, or seen standing in a cloud
+        last_seen = max([last] + [k for k, seen in looks.items() if seen])
+        after = [k for k in looks if k > last_seen]
         gone = len(after) >= 2 or any(looks[k] is False for k in after)
         for k, seen in looks.items():
-            if seen:
+            if seen or first < k < last_seen:
                 s = "missed"  # standing there: the map missed it
             elif k < first:
                 s = "not_emerged"
@@ -419,6 +421,12 @@ def summary(season: Season) -> dict:
             "rate_cm_per_day_sd": round(float(np.std(rates)), 3) if rates else None,
         },
         "losses": {
+            # missing from the last map(s) only, where its cloud cannot tell a
+            # loss from the map's miss: fly again to know
+            "missing_unconfirmed": sum(
+                any(st[t.season_id, k] == "missing" for k in range(n))
+                for t in season.tracks
+            ),
             "lost": len(losts),
             "lost_ids": [t.season_id for t in losts],
             "between_dates": {

@@ -27,15 +27,22 @@ def _table(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def _match(det: list[dict], truth: list[dict], gate: float) -> dict[int, int]:
-    """The map's plant_id -> the true plant_id (one-to-one, nearer than gate)."""
+def _match(
+    det: list[dict], truth: list[dict], gate: float, offset_search_m: float = 0.0
+) -> dict[int, int]:
+    """The map's plant_id -> the true plant_id (one-to-one, nearer than gate),
+    the map's common offset (a GPS error) removed first when searched for."""
     from scipy.optimize import linear_sum_assignment
     from scipy.spatial.distance import cdist
+
+    from processing.evaluate import common_offset
 
     if not det or not truth:
         return {}
     a = np.array([[float(r["x"]), float(r["y"])] for r in det])
     b = np.array([[float(r["x"]), float(r["y"])] for r in truth])
+    if offset_search_m > 0:
+        a = a - common_offset(a, b, gate, offset_search_m)
     cost = cdist(a, b)
     cost[cost > gate] = 1e6
     ia, ib = linear_sum_assignment(cost)
@@ -47,12 +54,17 @@ def _match(det: list[dict], truth: list[dict], gate: float) -> dict[int, int]:
 
 
 def score(
-    season_dir: Path, dated: list[tuple[Path, Path]], seed_spacing_m: float
+    season_dir: Path,
+    dated: list[tuple[Path, Path]],
+    seed_spacing_m: float,
+    offset_search_m: float = 0.0,
 ) -> dict:
+    """``offset_search_m``: each map's common offset from its truth (a GPS error
+    left in a survey's map) is searched up to this far and removed first."""
     gate = 0.5 * seed_spacing_m
     truth = [_table(t) for _, t in dated]
     maps = [_table(p) for p, _ in dated]
-    to_true = [_match(m, t, gate) for m, t in zip(maps, truth)]
+    to_true = [_match(m, t, gate, offset_search_m) for m, t in zip(maps, truth)]
     present = [{int(r["plant_id"]): float(r["height_m"]) for r in t} for t in truth]
     rows = _table(Path(season_dir) / "season.csv")
     dates = sorted({r["date"] for r in rows})

@@ -184,9 +184,11 @@ class World:
         self.plot, self.seed = plot, seed
         self.field, self.azimuth_deg = field_for_plot(plot, seed)
         if days_after_planting is not None:  # the same plot on that day
-            from sitl.season import grow
+            from sitl.season import grow, season_spec
 
-            self.field = grow(self.field, days_after_planting)
+            self.field = grow(
+                make_field(season_spec(self.field.spec)), days_after_planting
+            )
         self.frame = LocalFrame(*plot.centre_lat_lon_deg)
         u, v = _axes(self.azimuth_deg)
         self._m = np.array([[u[0], v[0], 0], [u[1], v[1], 0], [0, 0, 1]])  # plot -> ENU

@@ -346,3 +346,38 @@ def test_a_csv_of_surveys_with_per_row_options(tmp_path, clouds, capsys):
     errors = [r["error"] for r in rows.values() if r["status"] == "failed"]
     assert any("nothing.ply: no such file" in e for e in errors)
     assert any("method must be one of" in e for e in errors)
+
+
+def test_several_dates_of_one_plot_end_with_its_season(tmp_path, capsys):
+    """A JOBS CSV with the same plot on three dates (sitl.season): the batch ends
+    with the plot's season beside its dated surveys."""
+    from sitl.season import grow, season_spec
+
+    fld = make_field(
+        season_spec(
+            PRESETS["cloud1"].with_(
+                seed=21,
+                n_points=200_000,
+                units_per_m=1.0,
+                tilt_deg=0.0,
+                offset=(0, 0, 0),
+            )
+        )
+    )
+    lines = ["plot,input,date"]
+    for d, day in ((20, "2026-05-21"), (30, "2026-05-31"), (45, "2026-06-15")):
+        g = grow(fld, d)
+        write_field(tmp_path / f"d{d}", g, sample_cloud(g))
+        lines.append(f"d{d}/plot.geojson,d{d}/cloud.ply,{day}")
+    (tmp_path / "jobs.csv").write_text("\n".join(lines) + "\n")
+    farm = tmp_path / "farm"
+    rc = main(["batch", str(tmp_path / "jobs.csv"), "-o", str(farm), "--workers", "2"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    rows = _farm(farm)
+    assert len(rows) == 3 and all(r["status"] == "done" for r in rows)
+    plot_dir = farm / rows[0]["survey_dir"].split("/")[0]
+    s = json.loads((plot_dir / "season" / "season.json").read_text())
+    assert s["dates"] == ["2026-05-21", "2026-05-31", "2026-06-15"]
+    assert s["plants"] < 1.2 * max(int(r["stand_count"]) for r in rows)
+    assert "season of" in cap.out

@@ -1,0 +1,262 @@
+"""`survey season` on simulated seasons of clouds: the same seeded plot on four dates
+from V2 to V10 (sitl.season), each flight's map placed by a GPS off by up to 2 m,
+every plant followed across the dates and scored against the truth of each date
+(whose plant ids are the same plant on every date); the registration on its own;
+the simulator's growth; bad input refused with one line."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mission.cli import main
+from processing.season import register
+from processing.season_eval import score
+from sitl.field import PRESETS, make_field
+from sitl.field_cloud import sample_cloud
+from sitl.field_io import DEFAULT_HOME, write_field
+from sitl.season import Season, grow, season_spec, stories
+
+DAYS = (14, 25, 35, 50)  # V2 (5 cm) to V10 (about 1 m)
+
+
+def _season_field(seed: int):
+    spec = PRESETS["cloud1"].with_(
+        seed=seed, n_points=250_000, units_per_m=1.0, tilt_deg=0.0, offset=(0, 0, 0)
+    )  # metric and level: georeferenced, as a survey's cloud is
+    return make_field(season_spec(spec))
+
+
+def _fly_season(root: Path, seed: int) -> tuple[list[str], list[tuple[Path, Path]]]:
+    """Each date's cloud (the GPS off by up to 2 m) and its map; the map arguments
+    with their dates, and (plants.csv, truth.csv) per date."""
+    fld = _season_field(seed)
+    rng = np.random.default_rng(seed)
+    args, dated = [], []
+    for d in DAYS:
+        off = rng.normal(size=2)
+        off *= rng.uniform(0.3, 2.0) / np.linalg.norm(off)
+        home = (
+            DEFAULT_HOME[0] + off[1] / 111_320.0,
+            DEFAULT_HOME[1]
+            + off[0] / (111_320.0 * math.cos(math.radians(DEFAULT_HOME[0]))),
+            DEFAULT_HOME[2],
+        )
+        g = grow(fld, d)
+        out = root / f"dap{d}"
+        write_field(out, g, sample_cloud(g), home=home)
+        rc = main(
+            [
+                "locate",
+                str(out / "cloud.ply"),
+                "--plot",
+                str(out / "plot.geojson"),
+                "--no-picture",
+                "-o",
+                str(out / "map"),
+            ]
+        )
+        assert rc == 0
+        date = (np.datetime64("2026-05-01") + np.timedelta64(d, "D")).astype(str)
+        args.append(f"{out / 'map'}@{date}")
+        dated.append((out / "map" / "plants.csv", out / "truth.csv"))
+    return args, dated
+
+
+@pytest.fixture(scope="module", params=[11, 12])
+def season(request, tmp_path_factory):
+    root = tmp_path_factory.mktemp(f"season{request.param}")
+    args, dated = _fly_season(root, request.param)
+    rc = main(["season", *args, "-o", str(root / "season")])
+    assert rc == 0
+    spacing = PRESETS["cloud1"].seed_spacing_m
+    return root / "season", score(root / "season", dated, spacing)
+
+
+def test_plants_on_two_dates_keep_their_season_id(season, capsys):
+    _, sc = season
+    print(json.dumps(sc))
+    assert sc["pairs"] > 150
+    assert sc["self_matched"] >= 0.97
+
+
+def test_late_emergers_are_found_and_losses_not_invented(season):
+    _, sc = season
+    late, lost = sc["late"], sc["lost"]
+    assert late["true"] >= 1
+    assert late["recall"] >= 0.9 and late["precision"] >= 0.9
+    # a plant the last map misses is reported lost only when its cloud shows the
+    # place empty (or two maps miss it); else "missing": no loss is made up
+    assert lost["precision"] is None or lost["precision"] >= 0.9
+
+
+def test_growth_rate_is_measured(season):
+    out, sc = season
+    assert sc["growth_rate_plants"] > 50
+    # the simulator's curve is logistic: a straight line through four heights
+    # misses it by a little
+    assert sc["growth_rate_mae_cm_per_day"] < 0.5
+    s = json.loads((out / "season.json").read_text())
+    assert len(s["dates"]) == 4
+    h = list(s["growth"]["height_mean_m"].values())
+    assert h == sorted(h) and h[0] < 0.1 < 0.5 < h[-1]
+    assert 1.0 < s["growth"]["rate_cm_per_day_mean"] < 5.0
+    for reg in s["registration"][1:]:  # each flight placed back onto the first
+        assert reg["matched"] >= 0.85 * reg["plants"]
+        assert 0.2 < math.hypot(*reg["shift_m"]) < 4.2
+
+
+def test_the_season_files(season):
+    out, _ = season
+    import csv
+
+    rows = list(csv.DictReader(open(out / "season.csv")))
+    assert {r["status"] for r in rows} <= {
+        "found",
+        "missed",
+        "not_emerged",
+        "lost",
+        "missing",
+        "outside",
+    }
+    ids = {r["season_id"] for r in rows}
+    assert len(rows) == 4 * len(ids)  # a row per plant and date
+    assert all(r["lat"] and r["lon"] for r in rows)
+    gj = json.loads((out / "season.geojson").read_text())
+    assert len(gj["features"]) == len(ids)
+    h = gj["features"][0]["properties"]["history"]
+    assert [x["date"] for x in h] == sorted(x["date"] for x in h)
+    assert (out / "season.png").stat().st_size > 20_000
+
+
+def test_register_recovers_a_turn_and_a_shift():
+    rng = np.random.default_rng(3)
+    rows = np.repeat(np.arange(5) * 0.76, 30)
+    along = np.tile(np.arange(30) * 0.18, 5) + rng.normal(0, 0.03, 150)
+    ref = np.column_stack([along, rows + rng.normal(0, 0.01, 150)])
+    keep = rng.random(150) > 0.05  # a map misses some ...
+    theta, t = math.radians(1.5), np.array([1.8, -0.9])
+    R = np.array(
+        [[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]]
+    )
+    moved = (ref[keep] - t) @ R  # R.T @ (p - t)
+    moved = np.vstack([moved, rng.uniform(-1, 5, (6, 2))])  # ... and adds some
+    moved += rng.normal(0, 0.01, moved.shape)
+    from processing.season import row_angle
+
+    R2, t2, reg = register(
+        ref,
+        row_angle(ref, np.repeat(np.arange(5), 30)),
+        moved,
+        row_angle(moved, np.r_[np.repeat(np.arange(5), 30)[keep], np.full(6, 9)]),
+        0.09,
+    )
+    back = moved[: keep.sum()] @ R2.T + t2
+    assert np.median(np.linalg.norm(back - ref[keep], axis=1)) < 0.02
+    assert abs(reg.rotation_deg - 1.5) < 0.2
+    assert reg.matched >= 0.95 * keep.sum()
+
+
+def test_the_simulated_season_keeps_ids_and_grows():
+    fld = _season_field(4)
+    st = stories(fld)
+    s = Season()
+    ids = [{p.plant_id: p.height_m for p in grow(fld, d).plants} for d in DAYS]
+    common = set(ids[0]) & set(ids[-1])
+    assert len(common) > 0.8 * len(fld.plants)
+    assert all(ids[0][i] < ids[-1][i] for i in common)  # the same plants, grown
+    late = [i for i, x in st.items() if x.late(s)]
+    lost = [i for i, x in st.items() if math.isfinite(x.lost_day)]
+    assert late and lost
+    for i in late:
+        assert i not in ids[0] or st[i].emergence_day <= DAYS[0]
+    for i in lost:
+        later = [k for k, d in enumerate(DAYS) if d >= st[i].lost_day]
+        assert all(i not in ids[k] for k in later)
+
+
+def test_sitl_field_on_a_day_after_planting(tmp_path, capsys):
+    from sitl.__main__ import main as sitl_main
+
+    for d in (14, 40):
+        rc = sitl_main(
+            [
+                "field",
+                "--seed",
+                "2",
+                "--points",
+                "50000",
+                "--days-after-planting",
+                str(d),
+                "-o",
+                str(tmp_path / str(d)),
+            ]
+        )
+        assert rc == 0
+    import csv
+
+    t14 = {
+        r["plant_id"]: float(r["height_m"])
+        for r in csv.DictReader(open(tmp_path / "14" / "truth.csv"))
+    }
+    t40 = {
+        r["plant_id"]: float(r["height_m"])
+        for r in csv.DictReader(open(tmp_path / "40" / "truth.csv"))
+    }
+    both = set(t14) & set(t40)
+    assert len(both) > 50 and all(t14[i] < 0.12 < t40[i] for i in both)
+    capsys.readouterr()
+    assert (
+        sitl_main(["field", "--days-after-planting", "2", "-o", str(tmp_path / "x")])
+        == 2
+    )
+    assert "no plant has emerged" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["only-one"], "at least two dates"),
+        (["nowhere", "nowhere2"], "no such file"),
+    ],
+)
+def test_bad_maps_exit_2(tmp_path, capsys, args, message):
+    rc = main(["season", *[str(tmp_path / a) for a in args], "-o", str(tmp_path / "s")])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_map_without_a_date_or_two_of_one_date(tmp_path, capsys, field_dir):
+    m = tmp_path / "m"
+    assert (
+        main(
+            [
+                "locate",
+                str(field_dir / "cloud.ply"),
+                "--plot",
+                str(field_dir / "plot.geojson"),
+                "--no-picture",
+                "-o",
+                str(m),
+            ]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["season", str(m), f"{m}@2026-06-01", "-o", str(tmp_path / "s")]) == 2
+    assert "no flight date" in capsys.readouterr().err
+    assert (
+        main(
+            ["season", f"{m}@2026-06-01", f"{m}@2026-06-01", "-o", str(tmp_path / "s")]
+        )
+        == 2
+    )
+    assert "same date" in capsys.readouterr().err
+    assert (
+        main(["season", f"{m}@June", f"{m}@2026-06-01", "-o", str(tmp_path / "s")]) == 2
+    )
+    assert "is not a date" in capsys.readouterr().err

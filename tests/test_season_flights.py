@@ -1,0 +1,85 @@
+"""The season end to end: the simulator grows the example plot (sitl.season) and
+`survey plot --process` flies it on two dates, 14 days apart, through MAVSDK; the
+two maps become the plot's season with `survey season`, scored against the SD
+cards' truth (the same plant ids on both dates).
+
+The camera films 960x540 to keep the two flights within CI's time (about 6 minutes
+each here): at that size the maps find fewer plants than at 1080p (the end-to-end
+test's), so the floors here are for following plants, not for the map."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
+DATES = ((21, "2026-05-22"), (35, "2026-06-05"))  # V3 (about 12 cm) and V6
+
+
+@pytest.mark.slow
+def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
+    maps, truths = [], []
+    for dap, date in DATES:
+        sd = tmp_path / f"sd{dap}"
+        v = sitl_vehicle(
+            "--plot",
+            str(PLOT),
+            "--sd-card",
+            str(sd),
+            "--frame-size",
+            "960x540",
+            "--days-after-planting",
+            str(dap),
+        )
+        out = tmp_path / f"survey{dap}"
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "mission",
+                "plot",
+                str(PLOT),
+                "--connect",
+                v.url,
+                "--process",
+                "--sd-card",
+                str(sd),
+                "-o",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=1500,
+        )
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        v.stop()
+        maps.append(f"{out}@{date}")
+        truths.append(sd / "truth" / "truth.csv")
+    season = tmp_path / "season"
+    p = subprocess.run(
+        [sys.executable, "-m", "mission", "season", *maps, "-o", str(season)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    s = json.loads((season / "season.json").read_text())
+    print(json.dumps({k: s[k] for k in ("registration", "stand", "growth")}))
+    reg = s["registration"][1]
+    # the second flight's map is put onto the first: most of its plants match one
+    assert reg["matched"] >= 0.6 * reg["plants"]
+    h = s["growth"]["height_mean_m"]
+    assert h["2026-05-22"] < h["2026-06-05"]  # the plants grew
+    # the two SD cards' truth name the same plants: the season's ids follow them
+    from processing.season_eval import score
+
+    dated = [(Path(m.split("@")[0]) / "plants.csv", t) for m, t in zip(maps, truths)]
+    sc = score(season, dated, 0.18)
+    print(json.dumps(sc))
+    assert sc["pairs"] >= 40
+    assert sc["self_matched"] >= 0.9
