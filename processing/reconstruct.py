@@ -82,31 +82,42 @@ def _work(
     db = work / "database.db"
     if db.exists():
         db.unlink()
+    # the same frames give the same model: RANSAC draws from one seeded generator,
+    # and each step runs on one thread (on several, COLMAP's CPU SIFT gives some
+    # frames other keypoints from run to run, and the pairs' and the mapper's RANSAC
+    # draw in another order)
+    pycolmap.set_random_seed(0)
     t = {}
     t0 = time.perf_counter()
     out.put(("stage", "features", len(names)))
     ro = pycolmap.ImageReaderOptions()
     ro.camera_model = "PINHOLE"
     ro.camera_params = f"{intr.fx},{intr.fy},{intr.cx},{intr.cy}"
+    eo = pycolmap.FeatureExtractionOptions()
+    eo.num_threads = 1
     pycolmap.extract_features(
         db,
         images_dir,
         image_names=names,
         camera_mode=pycolmap.CameraMode.SINGLE,
         reader_options=ro,
+        extraction_options=eo,
     )
     t["features"] = time.perf_counter() - t0
     out.put(("stage", "matching", len(names)))
     po = pycolmap.SequentialPairingOptions()
     po.overlap = overlap
-    pycolmap.match_sequential(db, pairing_options=po)
+    mo = pycolmap.FeatureMatchingOptions()
+    mo.num_threads = 1  # the pairs' RANSAC, seeded, in one order
+    pycolmap.match_sequential(db, matching_options=mo, pairing_options=po)
     if loop and len(names) > 2 * loop:
         ip = pycolmap.ImportedPairingOptions()
         ip.match_list_path = str(_pairs_file(names, work / "loop_pairs.txt", loop))
-        pycolmap.match_image_pairs(db, pairing_options=ip)
+        pycolmap.match_image_pairs(db, matching_options=mo, pairing_options=ip)
     t["matching"] = time.perf_counter() - t0 - t["features"]
     out.put(("stage", "mapping", len(names)))
     opts = pycolmap.IncrementalPipelineOptions()
+    opts.num_threads = 1  # the mapper's RANSAC and bundle adjustment in one order
     opts.ba_refine_focal_length = False
     opts.ba_refine_principal_point = False
     opts.ba_refine_extra_params = False

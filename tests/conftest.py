@@ -143,3 +143,25 @@ def pytest_runtest_makereport(item, call):
     outcome = yield
     rep = outcome.get_result()
     setattr(item, "rep_" + rep.when, rep)
+
+
+@pytest.fixture(scope="session")
+def orbit_processed(orbit_survey, tmp_path_factory):
+    """`survey process` on orbit_survey, once: (exit status, survey folder, seconds)."""
+    import time
+
+    from mission.cli import main
+
+    out = tmp_path_factory.mktemp("processed")
+    t0 = time.perf_counter()
+    rc = main(
+        [
+            "process",
+            str(orbit_survey["video"]),
+            "--flight-log",
+            str(orbit_survey["flight_log"]),
+            "-o",
+            str(out),
+        ]
+    )
+    return rc, out, time.perf_counter() - t0

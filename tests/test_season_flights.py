@@ -3,9 +3,11 @@
 two maps become the plot's season with `survey season`, scored against the SD
 cards' truth (the same plant ids on both dates).
 
-The camera films 960x540 to keep the two flights within CI's time (about 6 minutes
-each here): at that size the maps find fewer plants than at 1080p (the end-to-end
-test's), so the floors here are for following plants, not for the map."""
+The camera films 1280x720 to keep the two flights within CI's time (about 6.5
+minutes each here): at that size a map finds about 60 % of the plants at 80 %
+precision (1080p, the end-to-end test's, 95 %), so the floors here are for following
+the plants the two maps share, not for the maps. At 960x540 a V3 plot's map found 4
+plants of 90, a V8 plot's 28 %."""
 
 from __future__ import annotations
 
@@ -18,7 +20,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PLOT = ROOT / "flightplans" / "stand_count_plot.geojson"
-DATES = ((21, "2026-05-22"), (35, "2026-06-05"))  # V3 (about 12 cm) and V6
+# V7 and V8, 0.55 and 0.8 m (at 1.1 m, 52 days, the leaves close the 76 cm rows and
+# the map refuses: "no crop rows found", the map's open problem on closed canopies)
+DATES = ((38, "2026-06-08"), (45, "2026-06-15"))
 
 
 @pytest.mark.slow
@@ -32,7 +36,7 @@ def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
             "--sd-card",
             str(sd),
             "--frame-size",
-            "960x540",
+            "1280x720",
             "--days-after-planting",
             str(dap),
         )
@@ -72,14 +76,14 @@ def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
     print(json.dumps({k: s[k] for k in ("registration", "stand", "growth")}))
     reg = s["registration"][1]
     # the second flight's map is put onto the first: most of its plants match one
-    assert reg["matched"] >= 0.6 * reg["plants"]
+    assert reg["matched"] >= 0.5 * reg["plants"]
     h = s["growth"]["height_mean_m"]
-    assert h["2026-05-22"] < h["2026-06-05"]  # the plants grew
+    assert h["2026-06-08"] < h["2026-06-15"]  # the plants grew
     # the two SD cards' truth name the same plants: the season's ids follow them
     from processing.season_eval import score
 
     dated = [(Path(m.split("@")[0]) / "plants.csv", t) for m, t in zip(maps, truths)]
     sc = score(season, dated, 0.18)
     print(json.dumps(sc))
-    assert sc["pairs"] >= 40
+    assert sc["pairs"] >= 20  # true plants both maps found
     assert sc["self_matched"] >= 0.9

@@ -97,7 +97,7 @@ def _locate_alone(cloud_dir: Path, out: Path) -> bytes:
 
 
 def test_a_farm_of_clouds_and_a_video_with_a_bad_survey(
-    tmp_path, clouds, orbit_survey, capsys
+    tmp_path, clouds, orbit_survey, orbit_processed, capsys
 ):
     jobs = _jobs(tmp_path, clouds, video=orbit_survey)
     farm = tmp_path / "farm"
@@ -134,6 +134,12 @@ def test_a_farm_of_clouds_and_a_video_with_a_bad_survey(
     alone = _locate_alone(clouds[0], tmp_path / "alone")
     r0 = rows[str(jobs / clouds[0].name)]
     assert (farm / r0["survey_dir"] / "plants.csv").read_bytes() == alone
+
+    # ... and the video's map is the one `survey process` gives on its own
+    rc_alone, alone_dir, _ = orbit_processed
+    assert rc_alone == 0
+    vplants = (farm / video["survey_dir"] / "plants.csv").read_bytes()
+    assert vplants == (alone_dir / "plants.csv").read_bytes()
 
     # a second run does no work and changes no file
     before = _digests(farm)

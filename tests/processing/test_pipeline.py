@@ -32,11 +32,8 @@ def survey(orbit_survey):
 
 
 @pytest.fixture(scope="module")
-def processed(survey, tmp_path_factory):
-    out = tmp_path_factory.mktemp("processed")
-    t0 = time.perf_counter()
-    rc = _process_survey(survey, out)
-    return rc, out, time.perf_counter() - t0
+def processed(orbit_processed):
+    return orbit_processed
 
 
 def _process_survey(survey, out: Path, *extra: str) -> int:
