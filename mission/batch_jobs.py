@@ -297,17 +297,10 @@ def _camera(name: str | None, log: Path) -> dict:
 
 def _log_date(log: Path) -> str | None:
     """The UTC date of the flight log's first sample (our flight.csv)."""
-    if log.suffix.lower() != ".csv":
-        return None
-    try:
-        with open(log, newline="") as fh:
-            for row in csv.DictReader(fh):
-                t = (row.get("time_utc") or "").strip()
-                if t:
-                    return dt.date.fromisoformat(t[:10]).isoformat()
-    except (OSError, ValueError, csv.Error):
-        return None
-    return None
+    from processing.flight_log import flight_date
+
+    d = flight_date(log)
+    return d.isoformat() if d else None
 
 
 def _las_date(path: Path) -> str | None:

@@ -6,6 +6,7 @@ the vehicle and gimbal at any instant, and the windows in which video was record
 from __future__ import annotations
 
 import csv
+import datetime as dt
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -215,3 +216,20 @@ def _nose_in_heading(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
     a = np.column_stack([2 * e, 2 * n, np.ones_like(e)])
     (ce, cn, _), *_ = np.linalg.lstsq(a, e * e + n * n, rcond=None)
     return np.degrees(np.arctan2(ce - e, cn - n))
+
+
+def flight_date(path: str | Path) -> dt.date | None:
+    """The UTC date of a flight.csv's first timed sample; None where it has none (or
+    is not our flight log)."""
+    path = Path(path)
+    if path.suffix.lower() != ".csv":
+        return None
+    try:
+        with open(path, newline="") as fh:
+            for row in csv.DictReader(fh):
+                t = (row.get("time_utc") or "").strip()
+                if t:
+                    return dt.date.fromisoformat(t[:10])
+    except (OSError, ValueError, csv.Error):
+        return None
+    return None

@@ -78,13 +78,11 @@ def _date_of(path: Path, given: dt.date | None) -> dt.date:
     folder = path if path.is_dir() else path.parent
     if DATE_RE.match(folder.name):
         return dt.date.fromisoformat(folder.name)
-    log = folder / "flight.csv"
-    if log.is_file():
-        with open(log, newline="") as fh:
-            for row in csv.DictReader(fh):
-                t = (row.get("time_utc") or "").strip()
-                if t:
-                    return dt.date.fromisoformat(t[:10])
+    from processing.flight_log import flight_date
+
+    d = flight_date(folder / "flight.csv")
+    if d is not None:
+        return d
     raise SeasonError(
         f"{path}: no flight date (give it as {path}@YYYY-MM-DD, or keep the "
         "survey in a folder named by its date)"
