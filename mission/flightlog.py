@@ -10,41 +10,12 @@ import csv
 import math
 import os
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
-COLUMNS = (
-    "time_utc",
-    "time_boot_ms",
-    "lat",
-    "lon",
-    "alt_amsl",
-    "alt_rel",
-    "roll",
-    "pitch",
-    "yaw",
-    "gimbal_pitch",
-    "gimbal_yaw",
-    "vn",
-    "ve",
-    "vd",
-    "battery_pct",
-    "flight_mode",
-    "event",
-)
+from processing.flight_log_format import COLUMNS, EVENT_SEP, utc_text
+from processing.flight_log_format import number_text as _fmt
+
 FLUSH_S = 1.0
-
-
-def utc_text(unix_s: float) -> str:
-    """``time_utc`` as the log writes it: ISO 8601, milliseconds, ``Z``."""
-    utc = datetime.fromtimestamp(unix_s, tz=timezone.utc)
-    return utc.isoformat(timespec="milliseconds").replace("+00:00", "Z")
-
-
-def _fmt(v, nd: int) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return ""
-    return f"{v:.{nd}f}"
 
 
 class FlightLog:
@@ -74,7 +45,7 @@ class FlightLog:
             unix_ms = t.utc_offset_ms + t.time_boot_ms
         else:
             unix_ms = time.time() * 1000.0
-        ev = "|".join(self._pending)
+        ev = EVENT_SEP.join(self._pending)
         if ev:
             self.events.append((t.time_boot_ms, ev))
         self._pending = []

@@ -13,11 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.flightlog import COLUMNS
 from processing.errors import FlightLogError
+from processing.flight_log_format import EVENT_SEP, NUMERIC, utc_seconds
 
-# the format is the one `survey plot` writes (mission.flightlog): its number columns
-NUMERIC = tuple(c for c in COLUMNS if c not in ("time_utc", "flight_mode", "event"))
 ORBIT_PAD_S = 0.5  # frames kept either side of the logged orbit (its telemetry lags)
 REQUIRED = ("time_boot_ms", "lat", "lon", "alt_amsl", "alt_rel", "yaw", "event")
 MIN_RATE_HZ = 5.0
@@ -115,7 +113,7 @@ def read_flight_log(path: str | Path) -> FlightTrack:
                         f"{path}: row {i + 2}: {c} is not a number: {v!r}"
                     ) from None
         values[c] = col
-    values["utc_s"] = np.array([_utc_s(r.get("time_utc")) for r in rows])
+    values["utc_s"] = np.array([utc_seconds(r.get("time_utc")) for r in rows])
     t = values.pop("time_boot_ms") / 1000.0
     if not np.isfinite(t).all():
         raise FlightLogError(f"{path}: rows without time_boot_ms")
@@ -131,25 +129,10 @@ def read_flight_log(path: str | Path) -> FlightTrack:
     events = tuple(
         (float(t[i]), e)
         for i, r in enumerate(rows)
-        for e in (r["event"] or "").split("|")
+        for e in (r["event"] or "").split(EVENT_SEP)
         if e
     )
     return FlightTrack(path, t, values, events)
-
-
-def _utc_s(text: str | None) -> float:
-    """ISO 8601 UTC to seconds since the epoch; NaN where absent or unreadable."""
-    from datetime import datetime, timezone
-
-    if not text:
-        return float("nan")
-    try:
-        d = datetime.fromisoformat(text.strip().replace("Z", "+00:00"))
-    except ValueError:
-        return float("nan")
-    if d.tzinfo is None:
-        d = d.replace(tzinfo=timezone.utc)
-    return d.timestamp()
 
 
 def covers(track: FlightTrack, start_s: float, duration_s: float) -> bool:

@@ -157,7 +157,7 @@ def place(track: FlightTrack, frames_: list[tuple], t0_s: float) -> list[KeyFram
 
 
 def _iso(utc_s: float) -> str:
-    from mission.flightlog import utc_text
+    from processing.flight_log_format import utc_text
 
     return utc_text(utc_s) if np.isfinite(utc_s) else ""
 

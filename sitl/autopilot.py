@@ -27,7 +27,6 @@ from sitl.protocol import FlightMode, Home
 from sitl.sensors import GPS_FIX_3D, Gps, Wind
 from sitl.streams import Streams
 
-SYSID, COMPID = 1, 1
 EPOCH_UNIX_S = 1_798_761_600  # 2027-01-01 UTC: SYSTEM_TIME is simulated time too
 POS_LOSS_DELAY_S = 1.0  # PX4's COM_POS_FS_DELAY
 PREFLIGHT_DISARM_S = 10.0  # PX4's COM_DISARM_PRFLT

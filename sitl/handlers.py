@@ -21,7 +21,7 @@ from sitl.commands import (
     judge,
 )
 from sitl.navigator import Orbit
-from sitl.protocol import FlightMode
+from sitl.protocol import COMPID, SYSID, FlightMode
 
 RELATIVE_FRAMES = (
     mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -41,8 +41,6 @@ class GroundMessages:
     """``handle(message, wall_s)`` returns the replies, in the order PX4 sends them."""
 
     def handle(self, m, wall_s: float | None = None) -> list:
-        from sitl.autopilot import COMPID, SYSID
-
         src = (m.get_srcSystem(), m.get_srcComponent())
         if src[0] == SYSID:
             return []  # our own components (the camera) talk among themselves

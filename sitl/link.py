@@ -14,7 +14,7 @@ import socket
 
 from pymavlink.dialects.v20 import common as mav
 
-SYSID = 1
+from sitl.protocol import SYSID
 
 
 class LinkError(ValueError):

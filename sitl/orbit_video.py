@@ -23,9 +23,9 @@ import numpy as np
 
 from mission.camera import CAMERAS
 from mission.files import write_text_atomic
-from mission.flightlog import COLUMNS, utc_text
 from mission.orbit import LocalFrame
 from mission.plot import Plot, plot_geojson
+from processing.flight_log_format import COLUMNS, utc_text
 
 
 @dataclass(frozen=True)

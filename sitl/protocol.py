@@ -18,6 +18,10 @@ from sitl.sensors import GpsReading
 
 EARTH_RADIUS_M = 6_378_137.0
 
+# The vehicle's MAVLink ids: system 1, its autopilot component 1 (the camera is
+# component 100, sitl.camera_component), as PX4 and ArduPilot number a lone vehicle.
+SYSID, COMPID = 1, 1
+
 # PX4's main and AUTO sub modes (px4_custom_mode.h)
 _MAIN = {
     "MANUAL": 1,

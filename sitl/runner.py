@@ -11,9 +11,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from sitl.autopilot import COMPID, Autopilot
+from sitl.autopilot import Autopilot
 from sitl.clock import SimClock
 from sitl.link import UdpLink
+from sitl.protocol import COMPID
 
 DEBUG = bool(os.environ.get("SITL_DEBUG"))  # echo every command that arrives
 
