@@ -86,6 +86,7 @@ def main() -> None:
     from mission.cli_process import plot_info
     from mission.plot import read_plot
     from processing import pipeline
+    from processing.survey_params import Lens, ProcessSettings
     from sitl.orbit_video import OrbitVideo, make
 
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="process_bench."))
@@ -100,9 +101,9 @@ def main() -> None:
     )
     t_render = time.perf_counter() - t0
     cam = CAMERAS["sitl"]
-    lens = pipeline.Lens(cam.sensor_w_mm, cam.sensor_h_mm, cam.focal_mm)
+    lens = Lens(cam.sensor_w_mm, cam.sensor_h_mm, cam.focal_mm)
     # 3.6 degrees between video frames: with 3-degree bins every frame is a key frame
-    settings = pipeline.ProcessSettings(spacing_deg=3.0, method="density")
+    settings = ProcessSettings(spacing_deg=3.0, method="density")
     t0 = time.perf_counter()
     data = pipeline.process(
         files["video"],

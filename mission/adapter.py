@@ -1,4 +1,5 @@
-"""The one place that talks to the vehicle: MAVSDK 4 (the native binding).
+"""The one place that talks to the vehicle: MAVSDK 4 (the native binding). One room:
+STYLE.md's single MAVSDK adapter, so every call to the vehicle is found here.
 
 Connects (udpin/udpout/tcpout/serial), tells PX4 from ArduPilot, asks for the
 telemetry it needs (ArduPilot sends nothing until asked), keeps the latest of

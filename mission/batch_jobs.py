@@ -272,7 +272,7 @@ def make_job(
 
 
 def _find_log(video: Path, plot_path: Path) -> Path | None:
-    from processing.pipeline import find_log
+    from processing.stages import find_log
 
     srt = find_log(video)
     if srt is not None:

@@ -55,6 +55,7 @@ def add_parser(sub) -> None:
         help="retries of a survey that fails unexpectedly (default 1); a survey "
         "whose input is bad is not retried",
     )
+    b.set_defaults(run=cmd_batch)
 
 
 def _options(args, user_error):
@@ -168,7 +169,8 @@ def _seasons(farm: Path, outcomes) -> bool:
 
     from processing.errors import ProcessingError
     from processing.season import follow
-    from processing.season_io import read_maps, write_season
+    from processing.season_io import read_maps
+    from processing.season_outputs import write_season
 
     by_plot: dict[str, list] = {}
     for o in outcomes:

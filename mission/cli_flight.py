@@ -22,6 +22,7 @@ def add_parsers(sub) -> None:
         help="where to write the plan (default: flightplans/NAME.plan)",
     )
     _orbit_options(pl)
+    pl.set_defaults(run=cmd_plan)
     fl = sub.add_parser("plot", help="fly the survey of a plot (MAVSDK), log it, land")
     fl.add_argument("plot", help="plot GeoJSON")
     fl.add_argument(
@@ -49,6 +50,7 @@ def add_parsers(sub) -> None:
         help="with --process: only the quick verdict on the video",
     )
     _orbit_options(fl)
+    fl.set_defaults(run=cmd_plot)
 
 
 def _orbit_options(p: argparse.ArgumentParser) -> None:

@@ -29,6 +29,7 @@ def add_parser(sub) -> None:
     )
     add_options(pr)
     pr.add_argument("-o", "--out", required=True, metavar="SURVEY_DIR")
+    pr.set_defaults(run=cmd_process)
 
 
 def add_options(p) -> None:
@@ -64,7 +65,7 @@ def add_options(p) -> None:
 
 def _lens(camera_name: str | None, log_path: Path, user_error):
     from mission.camera import CameraModel, camera
-    from processing.pipeline import Lens
+    from processing.survey_params import Lens
 
     cam_file = log_path.parent / "camera.json"
     if camera_name is None and cam_file.is_file():
@@ -78,7 +79,7 @@ def _lens(camera_name: str | None, log_path: Path, user_error):
 
 
 def plot_info(plot):
-    from processing.pipeline import PlotInfo
+    from processing.survey_params import PlotInfo
 
     return PlotInfo(
         tuple((lat, lon) for lon, lat in plot.boundary_lon_lat_deg[:-1]),
@@ -93,7 +94,7 @@ def cmd_process(args, user_error) -> int:
     video = Path(args.video)
     log_path = Path(args.flight_log) if args.flight_log else None
     if log_path is None:
-        from processing.pipeline import find_log
+        from processing.stages import find_log
 
         log_path = find_log(video)
         if log_path is None:
@@ -124,6 +125,8 @@ def run(
 ) -> int:
     from mission.plot import read_plot
     from processing import pipeline
+    from processing.quick import quick as quick_verdict
+    from processing.survey_params import ProcessSettings
 
     if not video.is_file():
         raise user_error(f"{video}: no such file")
@@ -137,12 +140,12 @@ def run(
     cam, lens = _lens(camera_name, log_path, user_error)
     with _progress() as progress:
         if quick:
-            v = pipeline.quick(
+            v = quick_verdict(
                 video, log_path, out, lens, spacing_deg, progress=progress
             )
         else:
             settings = replace(
-                pipeline.ProcessSettings(), spacing_deg=spacing_deg, method=method
+                ProcessSettings(), spacing_deg=spacing_deg, method=method
             )
             data = pipeline.process(
                 video, log_path, plot_info(plot), out, lens, settings, progress

@@ -28,12 +28,14 @@ def add_parser(sub) -> None:
         help="the planter's seed spacing (default: the maps' summary.json)",
     )
     s.add_argument("-o", "--out", required=True, metavar="SEASON_DIR")
+    s.set_defaults(run=cmd_season)
 
 
 def cmd_season(args, user_error) -> int:
 
     from processing.season import follow, summary
-    from processing.season_io import read_maps, write_season
+    from processing.season_io import read_maps
+    from processing.season_outputs import write_season
 
     if len(args.maps) < 2:
         raise user_error("a season needs the maps of at least two dates")

@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from mission.files import write_text_atomic
 from mission.orbit import OrbitPlan
+from processing.atomic import write_text
 
 FRAME_MISSION = 2
 FRAME_REL = 3  # MAV_FRAME_GLOBAL_RELATIVE_ALT
@@ -159,4 +159,4 @@ def qgc_plan(plan: OrbitPlan, items: list[Item] | None = None) -> dict:
 
 def write_plan(path: Path, plan: OrbitPlan) -> Path:
     """Write the .plan atomically: a reader never sees half a file."""
-    return write_text_atomic(Path(path), json.dumps(qgc_plan(plan), indent=2) + "\n")
+    return write_text(Path(path), json.dumps(qgc_plan(plan), indent=2) + "\n")

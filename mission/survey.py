@@ -1,9 +1,7 @@
 """`survey plot`: fly the orbit and bring the vehicle home whatever happens.
 
-connect → telemetry → preflight checks (health, GPS fix, home, battery with reserve,
-plan inside the limits) → the plan re-made from where the vehicle stands → upload
-(mission, fence, rally) → arm → mission → watch until landed and disarmed, logging
-every sample. When things go wrong: Ctrl-C or SIGTERM returns (a second one lands);
+connect → telemetry → preflight checks and upload (`mission.preflight`) → arm →
+mission → watch until landed and disarmed, logging every sample. When things go wrong: Ctrl-C or SIGTERM returns (a second one lands);
 a lost link is said, logged, and waited out while the vehicle's own failsafe acts;
 the battery under the reserve returns; a GPS loss is logged as the vehicle lands; a
 refused command or a failed upload never arms.
@@ -15,11 +13,10 @@ Exit: 0 the survey was flown; 2 a user error (bad plot, bad option, no vehicle);
 from __future__ import annotations
 
 import asyncio
-import json
 import math
 import signal
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from mission.adapter import Telemetry, Vehicle, VehicleRefused
@@ -29,14 +26,13 @@ from mission.camera import (
     VehicleModel,
     from_camera_information,
 )
-from mission.files import write_text_atomic
 from mission.flightlog import FlightLog
-from mission.orbit import OrbitPlan, OrbitSettings, PlanError, distance_m, plan_orbit
-from mission.plot import Plot, plot_geojson
-from mission.qgc_plan import for_autopilot, mission_items, write_plan
+from mission.orbit import OrbitPlan, OrbitSettings, PlanError, distance_m
+from mission.plot import Plot
+from mission.preflight import Aborted, preflight, prepare, write_survey_files
+from mission.qgc_plan import for_autopilot, mission_items
 
 EXIT_OK, EXIT_USER, EXIT_ABORTED = 0, 2, 3
-MAX_LAUNCH_DISTANCE_M = 1000.0
 AIRBORNE_MODES = ("RETURN_TO_LAUNCH", "LAND")
 WARNING = 3  # MAVSDK's StatusTextType.WARNING; higher is more severe
 FAULT_WORDS = ("failsafe", "battery", "gps", "ekf")
@@ -47,10 +43,6 @@ SAID = {
     "orbit_end": "orbit complete",
     "video_stop": "video stopped",
 }
-
-
-class Aborted(Exception):
-    """The survey stopped with the vehicle safe on the ground (exit 3)."""
 
 
 @dataclass
@@ -139,12 +131,22 @@ class Survey:
                     "no camera on the vehicle: its video items pass without "
                     "recording (film with a camera of its own, or use the SD card)"
                 )
-            plan = await self._preflight()
+            plan = await preflight(
+                self.v,
+                self.plot,
+                self.cam,
+                self.veh,
+                self.opts.settings,
+                self.opts.ready_timeout_s,
+                lambda: bool(self.w.signals),
+                self.say,
+            )
+            self.plan = plan
             items = for_autopilot(
                 mission_items(plan), self.v.autopilot, plan.home_lat_lon_deg
             )
-            self._write_plan(plan)
-            await self._prepare(plan, items)
+            write_survey_files(self.out, plan, self.plot, self.cam)
+            await prepare(self.v, plan, items, self.log, self.say)
             self.w = Watch(items=items, ring=_ring_span(items), signals=pre.signals)
             if self.w.signals:
                 raise Aborted("stopped before takeoff")
@@ -198,115 +200,6 @@ class Survey:
 
     def _on_signal(self) -> None:
         self.w.signals += 1
-
-    # --- before the flight ------------------------------------------------------------
-
-    async def _preflight(self) -> OrbitPlan:
-        t, t0 = self.v.t, time.monotonic()
-        checks = {
-            "position": lambda: math.isfinite(t.lat),
-            "GPS 3-D fix": lambda: t.gps_fix >= 3,
-            "global position": lambda: t.global_ok,
-            "home position": lambda: t.home is not None,
-            "battery": lambda: math.isfinite(t.battery_pct),
-            "pre-arm checks": lambda: t.armable,
-        }
-        while True:
-            failing = [k for k, ok in checks.items() if not ok()]
-            if not failing:
-                break
-            if self.w.signals:
-                raise Aborted("stopped during preflight")
-            if time.monotonic() - t0 > self.opts.ready_timeout_s:
-                raise VehicleRefused(
-                    f"preflight: not ready after {self.opts.ready_timeout_s:g} s: "
-                    + ", ".join(failing)
-                )
-            await asyncio.sleep(0.1)
-        home = t.home[:2]
-        d = distance_m(home, self.plot.centre_lat_lon_deg)
-        if d > MAX_LAUNCH_DISTANCE_M:
-            raise PlanError(
-                f"preflight: the vehicle is {d:.0f} m from the plot "
-                f"(at most {MAX_LAUNCH_DISTANCE_M:.0f} m)"
-            )
-        plan = plan_orbit(
-            self.plot,
-            self.cam,
-            self.veh,
-            replace(self.opts.settings, home_lat_lon_deg=tuple(home)),
-        )
-        left = t.battery_pct / 100.0 - plan.battery_use
-        if left < plan.settings.reserve:
-            raise PlanError(
-                f"preflight: battery {t.battery_pct:.0f} % leaves {100 * left:.0f} % after "
-                f"the flight, under the {100 * plan.settings.reserve:.0f} % reserve"
-            )
-        if plan.alt_m > plan.settings.max_alt_m:
-            raise PlanError("preflight: the plan flies above the altitude limit")
-        self.plan = plan
-        self.say(
-            f"preflight passed: orbit r={plan.radius_m:.1f} m at {plan.alt_m:.1f} m, "
-            f"{plan.flight_time_s / 60:.1f} min, {100 * plan.battery_use:.0f} % battery"
-        )
-        return plan
-
-    def _write_plan(self, plan: OrbitPlan) -> None:
-        """The flown plan and the plot, beside the log."""
-        write_plan(self.out / "flight.plan", plan)
-        text = json.dumps(plot_geojson(self.plot), indent=2) + "\n"
-        write_text_atomic(self.out / "plot.geojson", text)
-        # the camera that films it, for processing the video later
-        cam = json.dumps(asdict(self.cam), indent=2) + "\n"
-        write_text_atomic(self.out / "camera.json", cam)
-
-    async def _prepare(self, plan: OrbitPlan, items) -> None:
-        v = self.v
-        # return at the orbit's altitude, not the autopilot's default (PX4: 60 m)
-        if v.autopilot == "ardupilot":
-            ok = await v.set_param("RTL_ALT", plan.alt_m * 100.0)  # cm
-            await self._gcs_failsafe_check()
-        else:
-            ok = await v.set_param("RTL_RETURN_ALT", plan.alt_m)
-            await v.set_param("MIS_TAKEOFF_ALT", plan.alt_m)
-        self.say(
-            f"return altitude set to {plan.alt_m:.1f} m"
-            if ok
-            else "the vehicle keeps its own return altitude (parameter not set)"
-        )
-        said = await v.upload(
-            items,
-            plan.fence_radius_m,
-            plan.centre_lat_lon_deg,
-            (*plan.home_lat_lon_deg, plan.alt_m),
-        )
-        took = [k for k in ("geofence", "rally") if said.get(k) == "accepted"]
-        self.say(
-            f"uploaded {len(items)} mission items" + "".join(f", {k}" for k in took)
-        )
-        for k in ("geofence", "rally"):
-            if k in said and said[k] != "accepted":
-                self.say(f"{said[k]}; flying without it")
-                self.log.event(f"no_{k}")
-
-    async def _gcs_failsafe_check(self) -> None:
-        """ArduCopter's GCS failsafe watches only the heartbeats of MAV_GCS_SYSID
-        (SYSID_MYGCS before 4.7): say so when it is on but watches another ground
-        station, since then a lost link to us is never noticed by the vehicle."""
-        v = self.v
-        if not await v.get_param("FS_GCS_ENABLE"):
-            self.say("the vehicle's GCS failsafe is off (FS_GCS_ENABLE 0)")
-            return
-        gcs = await v.get_param("MAV_GCS_SYSID")
-        if gcs is None:
-            gcs = await v.get_param("SYSID_MYGCS")
-        if gcs is not None and int(gcs) != v.sysid:
-            self.say(
-                f"warning: the vehicle's GCS failsafe watches system {int(gcs)}, "
-                f"not this ground station ({v.sysid}): set MAV_GCS_SYSID {v.sysid} "
-                "for it to act when this link is lost"
-            )
-            self.log.event("gcs_failsafe_elsewhere")
 
     # --- in the air -------------------------------------------------------------------
 

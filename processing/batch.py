@@ -48,7 +48,7 @@ class SurveyJob:
     date: str  # YYYY-MM-DD, the survey's (UTC) date
     source: str  # the folder or JOBS row it came from, for messages
     kind: str
-    plot: object  # processing.pipeline.PlotInfo
+    plot: object  # processing.survey_params.PlotInfo
     ring_lon_lat_deg: tuple[tuple[float, float], ...]  # closed, as in GeoJSON
     video: str | None = None
     flight_log: str | None = None
@@ -121,6 +121,7 @@ def run_survey(job: SurveyJob, farm_dir: str) -> dict:
 
 def _stages(job: SurveyJob, out: Path, emit) -> list[str]:
     from processing import pipeline
+    from processing.survey_params import Lens, ProcessSettings
 
     if job.kind == "video":
         if multiprocessing.current_process().daemon:
@@ -130,12 +131,12 @@ def _stages(job: SurveyJob, out: Path, emit) -> list[str]:
                 "DASK_DISTRIBUTED__WORKER__DAEMON=False (or dask worker --no-nanny)"
             )
         settings = replace(
-            pipeline.ProcessSettings(),
+            ProcessSettings(),
             spacing_deg=job.key_frame_deg,
             method=job.method,
         )
         cam = job.camera or {}
-        lens = pipeline.Lens(cam["sensor_w_mm"], cam["sensor_h_mm"], cam["focal_mm"])
+        lens = Lens(cam["sensor_w_mm"], cam["sensor_h_mm"], cam["focal_mm"])
         data = pipeline.process(
             job.video, job.flight_log, job.plot, out, lens, settings, progress=emit
         )

@@ -34,18 +34,18 @@ def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
     the canopy's lowest quarter) the voting method is used; where the plants are
     seen as leaves from above (the video's dense cloud from altitude: a fortieth)
     the density method. Returns the method and why, on a sample of the cloud."""
-    from processing.localization import voting_method as vm
+    from processing.localization import field_frame as ff
 
     sample = cloud.xyz[:: max(1, len(cloud) // 300_000)]
 
     def low_share(_, c):
         rng = np.random.default_rng(c.seed)
-        plane, rs, rot, upm = vm._find_frame(sample, c, rng, vm._Timer())
-        al, _, row_y = vm._align(sample, plane, rs, rot, upm)
-        sl = vm._separate_soil(al, c, rng, row_y)
+        plane, rs, rot, upm = ff.find_frame(sample, c, rng, ff.StageTimer())
+        al, _, row_y = ff.align(sample, plane, rs, rot, upm)
+        sl = ff.separate_soil(al, c, rng, row_y)
         return float(np.mean(sl.plants_xyz[:, 2] < 0.25 * sl.canopy_m))
 
-    low = vm.soil_fallback(low_share, None, cfg)
+    low = ff.soil_fallback(low_share, None, cfg)
     if low >= AUTO_LOW_SHARE:
         return (
             "voting",

@@ -23,16 +23,13 @@ are at the bottom.
 from __future__ import annotations
 
 import datetime as dt
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from processing.errors import ProcessingError
+from processing.season_register import Registration, pairs, register, row_angle
 
-SEARCH_M = 3.0  # the largest shift between two flights' maps: twice a single-
-# frequency GPS's common error (1-1.5 m) plus the plot's own placement
-VOTE_BIN_M = 0.02  # the shift vote's resolution: a stem position's error
 GATE_SEED_SPACINGS = 0.5  # a match is nearer than this many seed spacings: half
 # way to the next seed; the one-to-one assignment, not the gate, keeps a double's
 # two plants apart (a seedling's stem is placed to a few cm, and moves as it grows)
@@ -69,14 +66,6 @@ class DatedMap:
     look: object | None = None
 
 
-@dataclass(frozen=True)
-class Registration:
-    rotation_deg: float
-    shift_m: tuple[float, float]
-    matched: int
-    plants: int
-
-
 @dataclass
 class Track:
     """One plant through the season."""
@@ -87,119 +76,6 @@ class Track:
 
     def position(self) -> np.ndarray:
         return np.mean([v[:2] for v in self.found.values()], axis=0)
-
-
-# --- registration --------------------------------------------------------------
-
-
-def row_angle(xy: np.ndarray, row: np.ndarray) -> float:
-    """The rows' direction (radians, modulo pi): the median of each row's principal
-    axis."""
-    angles, weights = [], []
-    for r in np.unique(row):
-        p = xy[row == r]
-        if len(p) < 3:
-            continue
-        c = p - p.mean(axis=0)
-        _, _, vt = np.linalg.svd(c, full_matrices=False)
-        angles.append(math.atan2(vt[0, 1], vt[0, 0]) % math.pi)
-        weights.append(len(p))
-    if not angles:
-        c = xy - xy.mean(axis=0)
-        _, _, vt = np.linalg.svd(c, full_matrices=False)
-        return math.atan2(vt[0, 1], vt[0, 0]) % math.pi
-    a = np.array(angles)
-    ref = a[np.argmax(weights)]
-    a = ref + (a - ref + math.pi / 2) % math.pi - math.pi / 2  # about one row's
-    return float(np.median(a))
-
-
-def _rot(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
-def _vote_shift(ref: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """The shift that most pairs (ref - moved, within SEARCH_M) agree on."""
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(ref)
-    diffs = []
-    for i, nb in enumerate(tree.query_ball_point(moved, SEARCH_M)):
-        if nb:
-            diffs.append(ref[nb] - moved[i])
-    if not diffs:
-        return np.zeros(2)
-    d = np.concatenate(diffs)
-    n = int(math.ceil(2 * SEARCH_M / VOTE_BIN_M))
-    h, xe, ye = np.histogram2d(
-        d[:, 0], d[:, 1], bins=n, range=[[-SEARCH_M, SEARCH_M]] * 2
-    )
-    from scipy.ndimage import uniform_filter
-
-    h = uniform_filter(h, size=3, mode="constant")  # a stem's error spans bins
-    i, j = np.unravel_index(np.argmax(h), h.shape)
-    return np.array([(xe[i] + xe[i + 1]) / 2, (ye[j] + ye[j + 1]) / 2])
-
-
-def _pairs(a: np.ndarray, b: np.ndarray, gate: float):
-    """One-to-one pairs of ``a`` and ``b`` nearer than ``gate`` (Hungarian)."""
-    from scipy.optimize import linear_sum_assignment
-    from scipy.spatial import cKDTree
-
-    if not len(a) or not len(b):
-        return np.zeros(0, int), np.zeros(0, int)
-    d = cKDTree(a).sparse_distance_matrix(cKDTree(b), gate, output_type="coo_matrix")
-    if d.nnz == 0:
-        return np.zeros(0, int), np.zeros(0, int)
-    big = 1e6
-    cost = np.full((len(a), len(b)), big)
-    cost[d.row, d.col] = d.data
-    ia, ib = linear_sum_assignment(cost)
-    ok = cost[ia, ib] < big
-    return ia[ok], ib[ok]
-
-
-def register(
-    ref_xy: np.ndarray,
-    ref_angle: float,
-    xy: np.ndarray,
-    angle: float,
-    gate: float,
-) -> tuple[np.ndarray, np.ndarray, Registration]:
-    """The rigid motion (R, t) that puts ``xy`` onto ``ref_xy``: x' = R x + t."""
-    best = None
-    centre = xy.mean(axis=0)
-    for flip in (0.0, math.pi):  # a row's direction has no sign
-        theta = ref_angle - angle + flip
-        R = _rot(theta)
-        moved = (xy - centre) @ R.T + ref_xy.mean(axis=0)
-        t = _vote_shift(ref_xy, moved)
-        R_all, t_all = R, ref_xy.mean(axis=0) - R @ centre + t
-        for _ in range(3):  # least squares on the matched pairs
-            cur = xy @ R_all.T + t_all
-            ia, ib = _pairs(ref_xy, cur, gate)
-            if len(ia) < 3:
-                break
-            R_all, t_all = _kabsch(xy[ib], ref_xy[ia])
-        ia, ib = _pairs(ref_xy, xy @ R_all.T + t_all, gate)
-        if best is None or len(ia) > best[2]:
-            best = (R_all, t_all, len(ia))
-    R, t, m = best
-    deg = math.degrees(math.atan2(R[1, 0], R[0, 0]))
-    return (
-        R,
-        t,
-        Registration(round(deg, 3), (round(t[0], 3), round(t[1], 3)), m, len(xy)),
-    )
-
-
-def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    cs, cd = src.mean(axis=0), dst.mean(axis=0)
-    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    R = vt.T @ np.diag([1.0, d]) @ u.T
-    return R, cd - R @ cs
 
 
 # --- following the plants ------------------------------------------------------
@@ -241,7 +117,7 @@ def follow(maps: list[DatedMap]) -> Season:
         placed.append(xy)
         motions.append((R, t))
         known = np.array([t.position() for t in tracks]).reshape(-1, 2)
-        ia, ib = _pairs(known, xy, gate)
+        ia, ib = pairs(known, xy, gate)
         taken = set(ib.tolist())
         for a, b in zip(ia, ib):
             tracks[a].found[k] = (

@@ -271,8 +271,8 @@ def _vehicle(argv: list[str]) -> int:
     from sitl.autopilot import Autopilot, VehicleConfig
     from sitl.clock import SimClock
     from sitl.faults import FaultError, Faults
+    from sitl.geodesy import Home
     from sitl.link import LinkError, UdpLink
-    from sitl.protocol import Home
     from sitl.runner import Simulator
 
     p = _vehicle_parser()

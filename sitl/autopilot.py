@@ -16,18 +16,19 @@ from dataclasses import dataclass, field, replace
 from pymavlink.dialects.v20 import common as mav
 
 from sitl import protocol as pr
+from sitl import telemetry
 from sitl.commands import A, VehicleStatus
 from sitl.faults import Faults
+from sitl.geodesy import Home
 from sitl.handlers import GroundMessages
 from sitl.missions import MissionStore, ardupilot_item_check
+from sitl.modes import FlightMode
 from sitl.navigator import Event, Navigator
 from sitl.params import Parameters
 from sitl.physics import MulticopterLimits, Setpoint, VehicleState, power_w, step
-from sitl.protocol import FlightMode, Home
 from sitl.sensors import GPS_FIX_3D, Gps, Wind
 from sitl.streams import Streams
 
-EPOCH_UNIX_S = 1_798_761_600  # 2027-01-01 UTC: SYSTEM_TIME is simulated time too
 POS_LOSS_DELAY_S = 1.0  # PX4's COM_POS_FS_DELAY
 PREFLIGHT_DISARM_S = 10.0  # PX4's COM_DISARM_PRFLT
 WALL_GUARD_S = 2.5  # a real-time client heartbeats at 1 Hz of wall time
@@ -101,7 +102,7 @@ class Autopilot(GroundMessages):
         self.extra_commands: dict = {}
         self.camera_events: list[Event] = []  # for the camera component
         self._mission_wait: tuple[float, int] | None = None  # (wall, retries)
-        self._limits = self._limits_from_params()
+        self.limits = self._limits_from_params()
 
     # --- what the vehicle believes -----------------------------------------------
 
@@ -119,7 +120,7 @@ class Autopilot(GroundMessages):
 
     @property
     def battery_remaining(self) -> float:
-        return self.state.battery_remaining(self._limits)
+        return self.state.battery_remaining(self.limits)
 
     def healthy_bits(self) -> int:
         bits = pr.SENSORS
@@ -176,7 +177,7 @@ class Autopilot(GroundMessages):
             for ev in events:
                 out += self._event(ev)
         was_airborne = not self.state.on_ground
-        self.state = step(self.state, sp, self.wind_ned, dt, self._limits)
+        self.state = step(self.state, sp, self.wind_ned, dt, self.limits)
         out += self._land_detector(was_airborne)
         out += self._calibration()
         out += self._mission_retry(wall_s)
@@ -233,7 +234,7 @@ class Autopilot(GroundMessages):
             else:
                 thr = "BAT_LOW_THR" if kind == "battery-low" else "BAT_CRIT_THR"
                 left = self.params[thr] - 0.01
-            used = (1.0 - left) * self._limits.battery_wh
+            used = (1.0 - left) * self.limits.battery_wh
             self.state = replace(
                 self.state, energy_used_wh=max(self.state.energy_used_wh, used)
             )
@@ -359,58 +360,12 @@ class Autopilot(GroundMessages):
 
     def encode(self, message_id: int):
         """The message with this id as the vehicle would send it now, or None."""
-        s, est = self.state, self.estimate
-        boot_ms = int(round(s.time_s * 1000))
-        usec = int(round(s.time_s * 1e6))
-        lim = self._limits
-        ids = mav
-        if message_id == ids.MAVLINK_MSG_ID_HEARTBEAT:
-            return pr.heartbeat(s, self.nav.mode, self.cfg.autopilot)
-        if message_id == ids.MAVLINK_MSG_ID_SYS_STATUS:
-            rem = self.battery_remaining
-            return pr.sys_status(
-                self.healthy_bits(), pr.cell_voltage(rem) * pr.CELLS, rem
-            )
-        if message_id == ids.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            return pr.extended_sys_state(s, self.nav.mode)
-        if message_id == ids.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            return pr.global_position(s, self.cfg.home, est.position_ned_m, boot_ms)
-        if message_id == ids.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            return pr.local_position(s, est.position_ned_m, boot_ms)
-        if message_id == ids.MAVLINK_MSG_ID_ATTITUDE:
-            return pr.attitude(s, self.wind_ned, lim, boot_ms)
-        if message_id == ids.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            return pr.attitude_quaternion(s, self.wind_ned, lim, boot_ms)
-        if message_id == ids.MAVLINK_MSG_ID_GPS_RAW_INT:
-            return pr.gps_raw(self.gps_reading, self.cfg.home, usec)
-        if message_id == ids.MAVLINK_MSG_ID_BATTERY_STATUS:
-            rem = self.battery_remaining
-            return pr.battery_status(rem, self.current_a(), s.energy_used_wh)
-        if message_id == ids.MAVLINK_MSG_ID_SYSTEM_TIME:
-            return pr.system_time(EPOCH_UNIX_S * 10**6 + usec, boot_ms)
-        if message_id == ids.MAVLINK_MSG_ID_VFR_HUD:
-            thr = 0 if not s.armed else int(min(100, 100 * self.power_w() / 400))
-            return pr.vfr_hud(s, est.position_ned_m, self.cfg.home, self.wind_ned, thr)
-        if message_id == ids.MAVLINK_MSG_ID_HOME_POSITION:
-            if not self.home_set:
-                return None
-            return pr.home_position(self.cfg.home, self.nav.home_ned_m, usec)
-        if message_id == ids.MAVLINK_MSG_ID_MISSION_CURRENT:
-            return self.store.current_message()
-        if message_id == ids.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return pr.autopilot_version(
-                0x5349544C00000000 + self.cfg.seed, self.cfg.autopilot
-            )
-        if message_id == 193 and self.ardupilot:  # EKF_STATUS_REPORT
-            return pr.ekf_status_report()
-        if message_id in self.extra_messages:  # e.g. the gimbal manager's
-            return self.extra_messages[message_id]()
-        return None
+        return telemetry.encode(self, message_id)
 
     def power_w(self) -> float:
         if not self.state.armed:
             return 0.0
-        return power_w(self.state.velocity_ned_ms, self.wind_ned, self._limits)
+        return power_w(self.state.velocity_ned_ms, self.wind_ned, self.limits)
 
     def current_a(self) -> float:
         v = pr.cell_voltage(self.battery_remaining) * pr.CELLS

@@ -20,15 +20,15 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mav
 
+from sitl import camera_messages as cm
+from sitl.camera_messages import COMPID, PITCH_RANGE_DEG
 from sitl.recorder import FrameJob, Recorder
 
-COMPID = mav.MAV_COMP_ID_CAMERA  # 100
 A, DENIED, UNSUPPORTED = (
     mav.MAV_RESULT_ACCEPTED,
     mav.MAV_RESULT_DENIED,
     mav.MAV_RESULT_UNSUPPORTED,
 )
-PITCH_RANGE_DEG = (-90.0, 20.0)
 SLEW_DPS = 90.0
 
 
@@ -45,18 +45,6 @@ class CameraConfig:
     start_latency_s: float = 0.25
     drift_ppm: float = 50.0
     days_after_planting: float | None = None  # None: the plot's crop as drawn
-
-
-def _q(roll, pitch, yaw):
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
 
 
 class CameraComponent:
@@ -301,70 +289,22 @@ class CameraComponent:
         return int(round(self.ap.time_s * 1000))
 
     def _attitude_status(self, device_id: int):
-        return mav.MAVLink_gimbal_device_attitude_status_message(
-            0,
-            0,
-            self._boot_ms(),
-            mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME,
-            _q(0.0, math.radians(self.pitch_deg), math.radians(self.yaw_deg)),
-            0.0,
-            0.0,
-            0.0,
-            0,
-            math.nan,
-            math.nan,
-            device_id,  # 0: this component itself
+        return cm.attitude_status(
+            self._boot_ms(), self.pitch_deg, self.yaw_deg, device_id
         )
 
     def _manager_status(self):
-        return mav.MAVLink_gimbal_manager_status_message(
-            self._boot_ms(),
-            mav.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME,
-            COMPID,
-            *self.primary,
-            0,
-            0,
-        )
+        return cm.manager_status(self._boot_ms(), self.primary)
 
     def encode(self, mid: int):
-        c, t = self.intr, self._boot_ms()
+        """The message with this id as the camera would send it now, or None."""
+        t = self._boot_ms()
         if mid == mav.MAVLINK_MSG_ID_CAMERA_INFORMATION:
-            return mav.MAVLink_camera_information_message(
-                t,
-                list(b"maize-survey".ljust(32, b"\0")),
-                list(b"SimCam 1".ljust(32, b"\0")),
-                1,
-                c.focal_mm,
-                c.sensor_w_mm,
-                c.sensor_h_mm,
-                c.width_px,
-                c.height_px,
-                0,
-                mav.CAMERA_CAP_FLAGS_CAPTURE_VIDEO,
-                0,
-                b"",
-                COMPID,
-                0,
-            )
+            return cm.camera_information(t, self.intr)
         if mid == mav.MAVLINK_MSG_ID_CAMERA_SETTINGS:
-            return mav.MAVLink_camera_settings_message(
-                t, mav.CAMERA_MODE_VIDEO, 1.0, math.nan, 0
-            )
+            return cm.camera_settings(t)
         if mid == mav.MAVLINK_MSG_ID_STORAGE_INFORMATION:
-            return mav.MAVLink_storage_information_message(
-                t,
-                1,
-                1,
-                mav.STORAGE_STATUS_READY,
-                65536.0,
-                0.0,
-                65536.0,
-                90.0,
-                60.0,
-                mav.STORAGE_TYPE_MICROSD,
-                b"SD",
-                0,
-            )
+            return cm.storage_information(t)
         if mid == mav.MAVLINK_MSG_ID_CAMERA_CAPTURE_STATUS:
             # counted from when the sensor really started (the start latency after
             # the command), as a camera's own recording clock does
@@ -374,46 +314,11 @@ class CameraComponent:
                 if self.recording
                 else 0
             )
-            return mav.MAVLink_camera_capture_status_message(
-                t, 0, 1 if self.recording else 0, 0.0, rec_ms, 65536.0, 0, 0
-            )
+            return cm.capture_status(t, self.recording, rec_ms)
         if mid == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
-            lo, hi = (math.radians(a) for a in PITCH_RANGE_DEG)
-            flags = (
-                mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS
-                | mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_AXIS
-                | mav.GIMBAL_DEVICE_CAP_FLAGS_HAS_YAW_FOLLOW
-            )
-            return mav.MAVLink_gimbal_device_information_message(
-                t,
-                b"maize-survey",
-                b"SimGimbal 1",
-                b"",
-                1,
-                1,
-                100,
-                flags,
-                0,
-                0.0,
-                0.0,
-                lo,
-                hi,
-                -math.pi,
-                math.pi,
-                0,
-                0,
-            )
+            return cm.gimbal_device_information(t)
         if mid == mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION:
-            flags = (
-                mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_PITCH_AXIS
-                | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_AXIS
-                | mav.GIMBAL_MANAGER_CAP_FLAGS_HAS_YAW_FOLLOW
-                | mav.GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL
-            )
-            lo, hi = (math.radians(a) for a in PITCH_RANGE_DEG)
-            return mav.MAVLink_gimbal_manager_information_message(
-                t, flags, COMPID, 0.0, 0.0, lo, hi, -math.pi, math.pi
-            )
+            return cm.gimbal_manager_information(t)
         return None
 
     def close(self) -> None:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mav
 
-from sitl.protocol import FlightMode
+from sitl.modes import FlightMode
 
 FORCE_DISARM = 21196  # PX4's magic param2 for disarming in the air
 

@@ -20,8 +20,9 @@ from sitl.commands import (
     command_params,
     judge,
 )
+from sitl.modes import FlightMode, arducopter_mode
 from sitl.navigator import Orbit
-from sitl.protocol import COMPID, SYSID, FlightMode
+from sitl.protocol import COMPID, SYSID
 
 RELATIVE_FRAMES = (
     mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -172,7 +173,7 @@ class GroundMessages:
         """Where ArduCopter answers differently from PX4."""
         est = self.estimate
         if cmd == mav.MAV_CMD_DO_SET_MODE:
-            mode = pr.arducopter_mode(as_int(p[1], -1))
+            mode = arducopter_mode(as_int(p[1], -1))
             if mode is None:
                 return UNSUPPORTED, []
             if mode is FlightMode.MISSION and not self.store.mission:

@@ -19,10 +19,11 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.geodesy import Home
 from sitl.missions import Item, MissionStore
+from sitl.modes import FlightMode
 from sitl.params import Parameters
 from sitl.physics import Setpoint, VehicleState
-from sitl.protocol import FlightMode, Home
 
 ALT_ACCEPT_M = 0.8  # vertical acceptance of a waypoint
 # mission items that move the vehicle

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from mission.camera import CAMERAS
-from mission.files import write_text_atomic
 from mission.orbit import LocalFrame
 from mission.plot import Plot, plot_geojson
+from processing.atomic import write_text
 from processing.flight_log_format import COLUMNS, utc_text
 
 
@@ -154,13 +154,11 @@ def make(
                 event,
             ]
         )
-    write_text_atomic(survey / "flight.csv", buf.getvalue())
-    write_text_atomic(
-        survey / "plot.geojson", json.dumps(plot_geojson(plot), indent=2) + "\n"
-    )
+    write_text(survey / "flight.csv", buf.getvalue())
+    write_text(survey / "plot.geojson", json.dumps(plot_geojson(plot), indent=2) + "\n")
     cam = CAMERAS["sitl"]
     cam_d = asdict(cam) | {"width_px": w, "height_px": h, "fps": o.fps}
-    write_text_atomic(survey / "camera.json", json.dumps(cam_d, indent=2) + "\n")
+    write_text(survey / "camera.json", json.dumps(cam_d, indent=2) + "\n")
     return {
         "video": video,
         "flight_log": survey / "flight.csv",

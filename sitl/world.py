@@ -295,7 +295,7 @@ def write_truth(world: World, sd_card) -> dict:
     import json
     from pathlib import Path
 
-    from mission.files import write_text_atomic
+    from processing.atomic import write_text
     from sitl.field_io import truth_csv
 
     out = Path(sd_card) / "truth"
@@ -324,8 +324,6 @@ def write_truth(world: World, sd_card) -> dict:
         "features": feats,
     }
     return {
-        "truth_csv": write_text_atomic(out / "truth.csv", truth_csv(rows)),
-        "truth_geojson": write_text_atomic(
-            out / "truth.geojson", json.dumps(doc) + "\n"
-        ),
+        "truth_csv": write_text(out / "truth.csv", truth_csv(rows)),
+        "truth_geojson": write_text(out / "truth.geojson", json.dumps(doc) + "\n"),
     }

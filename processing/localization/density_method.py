@@ -25,8 +25,9 @@ from scipy.spatial import cKDTree
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
+from processing.localization import field_frame as ff
 from processing.localization import height_profile
-from processing.localization import voting_method as vm
+from processing.localization import map_output as mo
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
 from processing.plants import PlantMap
@@ -39,7 +40,7 @@ REACH = 0.35  # the cluster must come down to this share of the plant's height
 FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resolved
 # without stems: the density of the canopy above CANOPY_UPPER of its height, finer
 # than with stems (CANOPY_SIGMA_M), its maxima within the lean of a plant's top
-# from its row (voting_method.LEAN_DEG at canopy height) and no closer than
+# from its row (field_frame.LEAN_DEG at canopy height) and no closer than
 # CANOPY_RADIUS of half the seed spacing (the tops of neighbours leaning together
 # come closer)
 CANOPY_UPPER = 0.3
@@ -146,21 +147,21 @@ def _segment(al_plane, h_soil, tree_all, x, y, r, band, rng, eps):
 
 def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     cfg.validate()
-    if len(cloud) < vm.MIN_POINTS:
+    if len(cloud) < ff.MIN_POINTS:
         raise LocateError(
-            f"only {len(cloud)} points: a plot needs at least {vm.MIN_POINTS}"
+            f"only {len(cloud)} points: a plot needs at least {ff.MIN_POINTS}"
         )
-    return vm.soil_fallback(_locate, cloud, cfg, progress)
+    return ff.soil_fallback(_locate, cloud, cfg, progress)
 
 
 def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
-    timer = vm._Timer(progress)
-    plane, rs, rot, upm = vm._find_frame(cloud.xyz, cfg, rng, timer)
+    timer = ff.StageTimer(progress)
+    plane, rs, rot, upm = ff.find_frame(cloud.xyz, cfg, rng, timer)
     with timer.stage("align"):
-        al, frame, row_y = vm._align(cloud.xyz, plane, rs, rot, upm)
+        al, frame, row_y = ff.align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
-        sl = vm._separate_soil(al, cfg, rng, row_y)
+        sl = ff.separate_soil(al, cfg, rng, row_y)
     p = sl.plants_xyz
     half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima
@@ -169,7 +170,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
         kept = _on_rows(peaks, row_y, tol, half)
         if not len(kept):
-            raise LocateError(vm.NONE_ON_ROWS)
+            raise LocateError(ff.NONE_ON_ROWS)
     with timer.stage("stems"):  # segmentation, local soil, DBSCAN, height
         ground_z = sl.ground_z(al[:, 0], al[:, 1])
         al_soil = al.copy()
@@ -199,14 +200,14 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         ok = np.ones(len(measured), bool)
         doubles = np.zeros(len(measured), bool)
     with timer.stage("output"):
-        plants, row_summaries = vm._plant_records(
+        plants, row_summaries = mo.plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
         )
         labels = _labels(len(cloud), plants, measured, members, frame, sl)
         prof = height_profile.profile(
             al_soil, sl.plant_mask, row_y, tol, segmented=labels >= 0
         )
-        canopy, extent = vm._canopy_raster(al, sl.plant_mask)
+        canopy, extent = mo.canopy_raster(al, sl.plant_mask)
     stats = {
         "points": len(cloud),
         "plant_points": int(sl.plant_mask.sum()),
@@ -222,10 +223,10 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "stems_resolved": not unresolved,
         "canopy_height_p95_m": round(sl.canopy_m, 4),
         "segmented_points": int((labels >= 0).sum()),
-        "height_m": vm._describe(np.array([q.height_m for q in plants])),
+        "height_m": mo.describe(np.array([q.height_m for q in plants])),
         "timings_s": timer.timings,
     }
-    return vm.plant_map(
+    return mo.plant_map(
         plants,
         row_summaries,
         frame,
@@ -262,7 +263,7 @@ def _canopy_maxima(p, row_y, tol, half, sl):
     upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
-    lean = 0.01 + sl.canopy_m * np.tan(np.radians(vm.LEAN_DEG))
+    lean = 0.01 + sl.canopy_m * np.tan(np.radians(ff.LEAN_DEG))
     kept = _on_rows(
         maxima(upper[:, :2], 0.01, CANOPY_SIGMA_M, half),
         row_y,

@@ -8,7 +8,6 @@ import stat
 
 import pytest
 
-from mission.files import write_text_atomic
 from processing.atomic import atomic_path, write_text
 
 
@@ -18,9 +17,8 @@ def _umask() -> int:
     return m
 
 
-@pytest.mark.parametrize("writer", [write_text, write_text_atomic])
-def test_an_atomic_file_has_the_usual_mode(tmp_path, writer):
-    p = writer(tmp_path / "plants.csv", "plant_id\n")
+def test_an_atomic_file_has_the_usual_mode(tmp_path):
+    p = write_text(tmp_path / "plants.csv", "plant_id\n")
     plain = tmp_path / "plain.txt"
     plain.write_text("x")
     assert stat.S_IMODE(os.stat(p).st_mode) == stat.S_IMODE(os.stat(plain).st_mode)

@@ -329,3 +329,60 @@ def test_a_reconstruction_that_fails(survey, tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert rc == 2 and ("registered" in err or "model" in err) and _no_map(out)
+
+
+def test_the_stages_chained_by_hand_give_the_same_map(processed, survey, tmp_path):
+    """The stages are plain functions of files (processing.stages): called one after
+    the other, with no manifest, they give `survey process`'s plants.csv exactly."""
+    from mission.cli_process import _lens, plot_info
+    from processing import stages
+    from processing.pipeline import locate_config
+    from processing.survey_params import ProcessSettings
+    from processing.video import probe
+
+    rc, out, _ = processed
+    video, flight_log = Path(survey["video"]), Path(survey["flight_log"])
+    plot = plot_info(read_plot(survey["plot"]))
+    _, lens = _lens(None, flight_log, ValueError)
+    s = ProcessSettings()
+    info = probe(video)
+    origin = stages.enu_origin(stages.read_track(flight_log), plot)
+    intr = lens.intrinsics(info.width_px, info.height_px)
+    fr = stages.extract_frames(
+        video, flight_log, tmp_path, s.spacing_deg, info.frames, info.fps
+    )
+    names = [k[1] for k in fr["key_frames"]]
+    rec = stages.reconstruct_sfm(
+        tmp_path / "frames",
+        names,
+        intr,
+        tmp_path / "sfm",
+        s.overlap,
+        s.loop,
+        s.min_registered,
+    )
+    stages.georegister_sfm(
+        tmp_path,
+        flight_log,
+        fr["key_frames"],
+        fr["video_start_s"],
+        rec["registered"],
+        rec["points"],
+        origin,
+        s.estimate_clock,
+    )
+    stages.densify_plot(
+        tmp_path / "sfm" / "enu",
+        tmp_path / "frames",
+        tmp_path,
+        stages.plot_polygon_en_m(plot, origin),
+        plot,
+        s.crop_margin_m,
+        s.dense,
+        origin,
+    )
+    stages.locate_plants(
+        tmp_path / "cloud.ply", locate_config(plot, s.method), tmp_path
+    )
+    assert not (tmp_path / "manifest.json").exists()
+    assert (tmp_path / "plants.csv").read_text() == (out / "plants.csv").read_text()

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from mission.cli import main
-from processing.season import register
 from processing.season_eval import score
+from processing.season_register import register
 from sitl.field import PRESETS, make_field
 from sitl.field_cloud import sample_cloud
 from sitl.field_io import DEFAULT_HOME, write_field
@@ -146,7 +146,7 @@ def test_register_recovers_a_turn_and_a_shift():
     moved = (ref[keep] - t) @ R  # R.T @ (p - t)
     moved = np.vstack([moved, rng.uniform(-1, 5, (6, 2))])  # ... and adds some
     moved += rng.normal(0, 0.01, moved.shape)
-    from processing.season import row_angle
+    from processing.season_register import row_angle
 
     R2, t2, reg = register(
         ref,

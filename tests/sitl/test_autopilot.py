@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import Autopilot, VehicleConfig
 from sitl.faults import Faults
-from sitl.protocol import FlightMode
+from sitl.modes import FlightMode
 
 NAN = math.nan
 

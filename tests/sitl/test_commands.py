@@ -5,7 +5,7 @@ import math
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.commands import FORCE_DISARM, VehicleStatus, command_params, judge
-from sitl.protocol import FlightMode
+from sitl.modes import FlightMode
 
 NAN = float("nan")
 READY = VehicleStatus(

@@ -5,11 +5,11 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.geodesy import Home
+from sitl.modes import FlightMode
 from sitl.physics import MulticopterLimits, VehicleState
 from sitl.protocol import (
     SENSORS,
-    FlightMode,
-    Home,
     attitude,
     extended_sys_state,
     global_position,
@@ -119,7 +119,7 @@ def test_attitude_reports_heading_and_tilt_against_the_wind():
 
 
 def test_arducopter_modes_as_ardupilot_sends_them():
-    from sitl.protocol import arducopter_mode
+    from sitl.modes import arducopter_mode
 
     for mode, number in (
         (FlightMode.MISSION, 3),

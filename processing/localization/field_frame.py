@@ -1,0 +1,263 @@
+"""The field's frame, shared by both methods: the ground plane (RANSAC), the rows
+(the Hough comb) and the scale from their spacing, the row-aligned metric frame,
+and the soil (K-means height clusters over a local soil surface) or, in a cloud
+without soil, the base through the stalks' lowest points.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from processing.errors import LocateError
+from processing.localization import ground, rows, soil
+from processing.localization.config import UNITS_PER_M, LocateConfig
+from processing.plants import Frame
+
+log = logging.getLogger("processing")
+MIN_POINTS = 2000
+MIN_COMB = 0.06  # a comb less clear than this is no rows
+TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
+LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
+CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
+STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
+
+NO_PLANTS = "no plants stand above the soil"
+NONE_ON_ROWS = "rows were found but no plant stands on them"
+
+
+def soil_missing(exc: LocateError) -> bool:
+    """Failures that a cloud without soil gives when read as one with soil."""
+    return str(exc).startswith((NO_PLANTS, NONE_ON_ROWS))
+
+
+class StageTimer:
+    """Times each stage and tells ``progress(stage_name, index, count)`` as one starts."""
+
+    def __init__(self, progress=None):
+        self.timings: dict[str, float] = {}
+        self.progress = progress
+
+    @contextmanager
+    def stage(self, name: str):
+        if self.progress is not None:
+            self.progress(name, STAGES.index(name), len(STAGES))
+        t0 = time.perf_counter()
+        yield
+        self.timings[name] = round(time.perf_counter() - t0, 4)
+        log.info("stage %-8s %.2f s", name, self.timings[name])
+
+
+def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def units_note(units_per_m: float, given: str) -> str:
+    if given != "auto":
+        return f"given as {given}"
+    for name, upm in UNITS_PER_M.items():
+        if abs(units_per_m / upm - 1) < 0.03:
+            return f"looks like {name} (measured {units_per_m:.4g} units/m)"
+    return f"dimensionless: {units_per_m:.4g} units per metre ({100 / units_per_m:.4g} cm per unit)"
+
+
+def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
+    """``rs``, or the rows of the points in ``part`` where their comb is clearer;
+    looked for only while ``rs`` is unclear (under CLEAR_COMB) and ``part`` holds
+    over 1000 points."""
+    if part.sum() <= 1000 or (rs is not None and rs.hough_contrast >= CLEAR_COMB):
+        return rs
+    other = rows.find_rows(uv[part], s_range, uv_count=uv)
+    if other is not None and (rs is None or other.hough_contrast > rs.hough_contrast):
+        return other
+    return rs
+
+
+def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
+    sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
+    with timer.stage("ground"):
+        plane = ground.fit_ground_plane(sample, cfg.ransac_iterations, rng)
+        if cfg.soil == "absent":
+            plane = ground.without_soil(sample, plane)
+    with timer.stage("rows"):
+        n = plane.normal
+        e1, e2 = plane_basis(n)
+        h = plane.heights(sample)
+        uv_all = np.column_stack([sample @ e1, sample @ e2])
+        keep = (h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))
+        if keep.sum() < 300:
+            raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
+        uv = uv_all[keep]
+        span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
+        if cfg.units == "auto":  # at least three rows, at most forty
+            s_range = (span / 40, span / 2.2)
+        else:
+            s = cfg.row_spacing_m * UNITS_PER_M[cfg.units]
+            s_range = (0.85 * s, 1.15 * s)
+            if s > span / 1.5:
+                raise LocateError(
+                    f"the cloud spans {span:.3g} {cfg.units}, less than two rows at "
+                    f"{cfg.row_spacing_m} m: check --units or --row-spacing"
+                )
+        # rows may show best low down, where stalks stand apart and a closed canopy
+        # does not fill the space between rows: try both, keep the clearer comb
+        hk = h[keep]
+        rs = rows.find_rows(uv, s_range)
+        rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
+        # and the plants' tops, where the plants are short enough for their tops to
+        # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
+        # of the spacing) and the leaves between rows do not: a video's cloud from
+        # the air, with the stalks hidden, shows its rows there and nowhere else
+        canopy = np.percentile(hk, 95)
+        spacing = (s_range[0] + s_range[1]) / 2
+        if cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7:
+            rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
+            raise LocateError(
+                "no crop rows found: the plants show no evenly spaced parallel rows"
+            )
+    upm = (
+        rs.spacing / cfg.row_spacing_m
+        if cfg.units == "auto"
+        else UNITS_PER_M[cfg.units]
+    )
+    if cfg.units != "auto" and abs(rs.spacing / (cfg.row_spacing_m * upm) - 1) > 0.05:
+        log.warning(
+            "rows measure %.4g %s apart, not the %.4g m given",
+            rs.spacing,
+            cfg.units,
+            cfg.row_spacing_m,
+        )
+    nr = np.cos(rs.angle_rad) * e1 + np.sin(rs.angle_rad) * e2  # across the rows
+    dr = np.cross(nr, n)  # along the rows; [dr, nr, n] is right-handed
+    rot = np.vstack([dr, nr, n])
+    return plane, rs, rot, upm
+
+
+@dataclass
+class Soil:
+    """What the soil stage leaves: heights over the soil, and the plant points."""
+
+    clusters: soil.HeightClusters
+    ground_cluster: int
+    surface: ground.SoilSurface | None  # None: the paper's single plane
+    band_m: float  # plants start this high over the soil
+    soil_points: int
+    plant_mask: np.ndarray
+    plants_xyz: np.ndarray
+    canopy_m: float  # 95th percentile of plant heights
+    # "soil": heights over the soil; "stalk bases": the cloud had no soil, heights
+    # are over the plants' lowest points
+    base: str = "soil"
+
+    def ground_z(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self.surface is not None:
+            return self.surface.height_at(x, y)
+        return np.full(len(x), self.clusters.means_m[self.ground_cluster])
+
+
+def soil_fallback(fn, cloud, cfg: LocateConfig, *args):
+    """``fn(cloud, cfg, *args)`` with ``cfg.soil`` as given; with "auto", read as a
+    cloud with soil and, where that finds no plant above any soil, as one without."""
+    try:
+        return fn(cloud, cfg, *args)
+    except LocateError as exc:
+        if cfg.soil != "auto" or not soil_missing(exc):
+            raise
+        log.info("%s: reading the cloud as one without soil", exc)
+        try:
+            return fn(cloud, cfg.with_(soil="absent"), *args)
+        except LocateError:
+            raise exc from None
+
+
+def align(xyz, plane, rs, rot, upm):
+    """Into the row-aligned metric frame: x along the rows, y across, z over the
+    plane, first quadrant. Returns the points, the frame and the rows' y."""
+    al = xyz @ rot.T
+    al[:, 2] -= plane.d
+    al /= upm
+    lo = al.min(axis=0)
+    lo[2] = 0.0
+    al[:, :2] -= lo[:2]
+    frame = Frame(rot, (lo * upm) @ rot + plane.d * rot[2], upm)
+    # metres within a plot: float32 keeps 0.01 mm and halves the memory traffic
+    return al.astype(np.float32), frame, np.sort(rs.offsets / upm - lo[1])
+
+
+# Soil is seen between the rows: over the middle half of the inter-row lies about
+# half of it (a uniform soil gives one half there, the canopy's shade near the
+# rows more). Without soil the lowest points are the stalks' bases, within a
+# quarter spacing of their rows, and under this share of them lie between (leaf
+# tips, weeds)
+SOIL_BETWEEN_ROWS = 0.15
+
+
+def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
+    """K-means soil clusters, the soil surface under them; ``al``'s z becomes the
+    height over the soil. Without soil: the base under the stalks' lowest points.
+    With ``cfg.soil`` "auto", a soil that stands on the rows only is no soil."""
+    clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
+    if cfg.soil == "absent":
+        return base_without_soil(al, cfg, clusters)
+    if cfg.soil == "auto" and row_y is not None and len(row_y):
+        low = al[clusters.surface[labels]][:: max(1, len(al) // 400_000)]
+        d = np.min(np.abs(low[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+        between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
+        if between < SOIL_BETWEEN_ROWS:
+            raise LocateError(
+                f"{NO_PLANTS}: the lowest points stand on the rows only "
+                f"({100 * between:.0f} % between them), as in a cloud without soil"
+            )
+    g = int(np.argmax(clusters.counts))
+    soil_pts = clusters.surface[labels]
+    surf = None
+    if cfg.local_ground:
+        idx = np.flatnonzero(soil_pts)
+        if len(idx) > 600_000:  # ~50 points per soil cell are plenty
+            idx = idx[:: len(idx) // 600_000 + 1]
+        surf = ground.fit_soil_surface(
+            al[idx], cell_m=max(0.03, cfg.row_spacing_m / 16)
+        )
+        al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
+        band = max(4 * surf.sigma_m, 0.01)
+    else:  # the paper: one plane at the soil clusters' level
+        al[:, 2] -= clusters.means_m[g]
+        band = max(clusters.soil_top_m - clusters.means_m[g], 0.01)
+    plant_mask = al[:, 2] > band
+    plants_xyz = al[plant_mask]
+    if len(plants_xyz) < 200:
+        raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
+    canopy = float(np.percentile(plants_xyz[:, 2], 95))
+    return Soil(
+        clusters, g, surf, band, int(soil_pts.sum()), plant_mask, plants_xyz, canopy
+    )
+
+
+def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters) -> Soil:
+    """A cloud without soil: every point is plant; heights over the base surface
+    through the stalks' lowest points (cells of half a row spacing hold a row's
+    stalks; the 2nd percentile of each stands clear of the odd stray point)."""
+    idx = np.arange(len(al))
+    if len(idx) > 2_000_000:
+        idx = idx[:: len(idx) // 2_000_000 + 1]
+    surf = ground.fit_base_surface(al[idx], cell_m=max(0.05, cfg.row_spacing_m / 2))
+    al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
+    band = max(2 * surf.sigma_m, 0.005)
+    plant_mask = al[:, 2] > band
+    plants_xyz = al[plant_mask]
+    if len(plants_xyz) < 200:
+        raise LocateError("the cloud holds too few plant points to map")
+    canopy = float(np.percentile(plants_xyz[:, 2], 95))
+    none = np.zeros(len(clusters.means_m), bool)
+    clusters = soil.HeightClusters(clusters.means_m, clusters.counts, none, none)
+    return Soil(
+        clusters, 0, surf, band, 0, plant_mask, plants_xyz, canopy, "stalk bases"
+    )

@@ -1,0 +1,136 @@
+"""Two flights' maps of one plot put onto each other, rigidly in the plane: the GPS
+puts each flight's map somewhere else by a metre or two, and turns it a little. The
+turn comes from the rows' directions; the shift from a vote of every pair of plants
+within ``SEARCH_M`` (the true shift is the one most plants agree on: a shift by a
+row or a seed spacing loses the plot's edge rows and the seeding's irregular
+spacing), refined by least squares on the pairs it matches one-to-one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SEARCH_M = 3.0  # the largest shift between two flights' maps: twice a single-
+# frequency GPS's common error (1-1.5 m) plus the plot's own placement
+VOTE_BIN_M = 0.02  # the shift vote's resolution: a stem position's error
+
+
+@dataclass(frozen=True)
+class Registration:
+    rotation_deg: float
+    shift_m: tuple[float, float]
+    matched: int
+    plants: int
+
+
+def row_angle(xy: np.ndarray, row: np.ndarray) -> float:
+    """The rows' direction (radians, modulo pi): the median of each row's principal
+    axis."""
+    angles, weights = [], []
+    for r in np.unique(row):
+        p = xy[row == r]
+        if len(p) < 3:
+            continue
+        c = p - p.mean(axis=0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        angles.append(math.atan2(vt[0, 1], vt[0, 0]) % math.pi)
+        weights.append(len(p))
+    if not angles:
+        c = xy - xy.mean(axis=0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        return math.atan2(vt[0, 1], vt[0, 0]) % math.pi
+    a = np.array(angles)
+    ref = a[np.argmax(weights)]
+    a = ref + (a - ref + math.pi / 2) % math.pi - math.pi / 2  # about one row's
+    return float(np.median(a))
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _vote_shift(ref: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """The shift that most pairs (ref - moved, within SEARCH_M) agree on."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(ref)
+    diffs = []
+    for i, nb in enumerate(tree.query_ball_point(moved, SEARCH_M)):
+        if nb:
+            diffs.append(ref[nb] - moved[i])
+    if not diffs:
+        return np.zeros(2)
+    d = np.concatenate(diffs)
+    n = int(math.ceil(2 * SEARCH_M / VOTE_BIN_M))
+    h, xe, ye = np.histogram2d(
+        d[:, 0], d[:, 1], bins=n, range=[[-SEARCH_M, SEARCH_M]] * 2
+    )
+    from scipy.ndimage import uniform_filter
+
+    h = uniform_filter(h, size=3, mode="constant")  # a stem's error spans bins
+    i, j = np.unravel_index(np.argmax(h), h.shape)
+    return np.array([(xe[i] + xe[i + 1]) / 2, (ye[j] + ye[j + 1]) / 2])
+
+
+def pairs(a: np.ndarray, b: np.ndarray, gate: float):
+    """One-to-one pairs of ``a`` and ``b`` nearer than ``gate`` (Hungarian)."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial import cKDTree
+
+    if not len(a) or not len(b):
+        return np.zeros(0, int), np.zeros(0, int)
+    d = cKDTree(a).sparse_distance_matrix(cKDTree(b), gate, output_type="coo_matrix")
+    if d.nnz == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    big = 1e6
+    cost = np.full((len(a), len(b)), big)
+    cost[d.row, d.col] = d.data
+    ia, ib = linear_sum_assignment(cost)
+    ok = cost[ia, ib] < big
+    return ia[ok], ib[ok]
+
+
+def register(
+    ref_xy: np.ndarray,
+    ref_angle: float,
+    xy: np.ndarray,
+    angle: float,
+    gate: float,
+) -> tuple[np.ndarray, np.ndarray, Registration]:
+    """The rigid motion (R, t) that puts ``xy`` onto ``ref_xy``: x' = R x + t."""
+    best = None
+    centre = xy.mean(axis=0)
+    for flip in (0.0, math.pi):  # a row's direction has no sign
+        theta = ref_angle - angle + flip
+        R = _rot(theta)
+        moved = (xy - centre) @ R.T + ref_xy.mean(axis=0)
+        t = _vote_shift(ref_xy, moved)
+        R_all, t_all = R, ref_xy.mean(axis=0) - R @ centre + t
+        for _ in range(3):  # least squares on the matched pairs
+            cur = xy @ R_all.T + t_all
+            ia, ib = pairs(ref_xy, cur, gate)
+            if len(ia) < 3:
+                break
+            R_all, t_all = _kabsch(xy[ib], ref_xy[ia])
+        ia, ib = pairs(ref_xy, xy @ R_all.T + t_all, gate)
+        if best is None or len(ia) > best[2]:
+            best = (R_all, t_all, len(ia))
+    R, t, m = best
+    deg = math.degrees(math.atan2(R[1, 0], R[0, 0]))
+    return (
+        R,
+        t,
+        Registration(round(deg, 3), (round(t[0], 3), round(t[1], 3)), m, len(xy)),
+    )
+
+
+def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    R = vt.T @ np.diag([1.0, d]) @ u.T
+    return R, cd - R @ cs
