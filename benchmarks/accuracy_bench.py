@@ -135,7 +135,7 @@ def run_family_one(seed: int, sensing: str, max_points: int) -> list[dict]:
     """Every method on one field of the family, as `survey locate` runs them with
     the planter's values from the plot (its upper stalk diameter, 1.3 x)."""
     from processing import selfcheck
-    from processing.locate import METHODS, choose_method
+    from processing.locate import METHODS, locate_auto
     from sitl.field_family import family_spec
 
     spec = family_spec(seed, sensing, max_points)
@@ -155,8 +155,9 @@ def run_family_one(seed: int, sensing: str, max_points: int) -> list[dict]:
         t0 = time.perf_counter()
         try:
             if cfg.method == "auto":
-                cfg = cfg.with_(method=choose_method(cloud, cfg)[0])
-            pm = METHODS[cfg.method](cloud, cfg)
+                pm = locate_auto(cloud, cfg)[0]
+            else:
+                pm = METHODS[cfg.method](cloud, cfg)
         except (LocateError, ValueError) as exc:
             r.update(error=str(exc), found=0.0, precision=0.0)
             out.append(r)
@@ -203,8 +204,14 @@ def _family_table(results: list[dict], title: str) -> list[str]:
             fail = sum("error" in r for r in rs)
 
             def q(key, worst_high, scale=1.0, rs=rs):
-                v = np.array(
-                    [r[key] for r in rs if r.get(key) is not None and "error" not in r]
+                v = np.array(  # a map with no true plant has no stem error
+                    [
+                        r[key]
+                        for r in rs
+                        if r.get(key) is not None
+                        and np.isfinite(r[key])
+                        and "error" not in r
+                    ]
                 )
                 if key in ("found", "precision"):  # a refusal finds nothing
                     v = np.array([r[key] for r in rs])

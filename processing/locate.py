@@ -57,6 +57,38 @@ def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
     )
 
 
+def locate_auto(cloud, cfg: LocateConfig, progress=None) -> tuple[PlantMap, str, str]:
+    """``--method auto``: voting where the stalks are in the cloud (choose_method).
+    Where they look unresolved, both methods map the cloud and the map that stands
+    nearer to what the planter sowed is kept (selfcheck.disagreement): votes can
+    still hold where a fifth of the points is not low down, and density maxima
+    double plants where leaves make several. Returns the map, its method and why."""
+    method, why = choose_method(cloud, cfg)
+    if method == "voting":
+        return (
+            METHODS["voting"](cloud, cfg.with_(method="voting"), progress),
+            method,
+            why,
+        )
+    maps, notes = {}, []
+    for m in ("voting", "density"):
+        try:
+            maps[m] = METHODS[m](cloud, cfg.with_(method=m), progress)
+        except LocateError as exc:
+            notes.append(f"{m} gave no map ({exc})")
+    if not maps:
+        raise LocateError(notes[-1].split(" (", 1)[1].rstrip(")"))
+    score = {
+        m: selfcheck.disagreement(
+            selfcheck.check(pm, cfg.seed_spacing_m, cfg.row_spacing_m)
+        )
+        for m, pm in maps.items()
+    }
+    best = min(score, key=score.get)
+    notes += [f"{m} off the planter by {v:.2f}" for m, v in score.items()]
+    return maps[best], best, f"{why}; both tried, {best} kept ({', '.join(notes)})"
+
+
 def georeference(pm: PlantMap, ref: GeoReference) -> PlantMap:
     """Attach lat/lon to each plant and the rows' compass bearing."""
     if not pm.plants:
@@ -117,10 +149,11 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
         cloud = replace(cloud, georef=GeoReference(origin_lat_lon_alt=tuple(origin)))
     chosen = None
     if cfg.method == "auto":
-        method, chosen = choose_method(cloud, cfg)
+        pm, method, chosen = locate_auto(cloud, cfg, progress)
         log.info("%s", chosen)
         cfg = replace(cfg, method=method)
-    pm = METHODS[cfg.method](cloud, cfg, progress=progress)
+    else:
+        pm = METHODS[cfg.method](cloud, cfg, progress=progress)
     pm.stats["self_check"] = selfcheck.check(pm, cfg.seed_spacing_m, cfg.row_spacing_m)
     for w in pm.stats["self_check"]["warnings"]:
         log.warning("self-check: %s", w)

@@ -76,3 +76,18 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
             "may have been taken for plants"
         )
     return out
+
+
+def disagreement(measures: dict) -> float:
+    """How far a map stands from what the planter sowed, in one number (0: a stand
+    of one plant per seed, no close neighbours, every plant on its row): the stand's
+    log ratio to the seeds, plus the close-neighbour and off-row shares. Used to
+    choose between two maps of one cloud; infinite for a map with no plants."""
+    stand = measures.get("stand_per_seed")
+    if not stand:
+        return float("inf")
+    return (
+        abs(float(np.log(stand)))
+        + float(measures.get("close_neighbour_share", 0.0))
+        + float(measures.get("off_row_share", 0.0))
+    )

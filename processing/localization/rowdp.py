@@ -155,3 +155,28 @@ def choose_plants(
         idx = np.flatnonzero(row_of == r)
         keep[idx[choose_row(x[idx], ev[idx], prior, extent)]] = True
     return keep
+
+
+def keep_on_rows(
+    xy: np.ndarray,
+    votes: np.ndarray,
+    ok: np.ndarray,
+    row_y: np.ndarray,
+    spacing: float,
+    penalty: np.ndarray | None = None,
+) -> tuple[np.ndarray, int]:
+    """``ok`` narrowed to the candidates the planter's spacing makes likely, each
+    row on its own (``xy`` in the row-aligned frame: x along the rows, y across;
+    ``penalty`` log-odds against each candidate). Returns the mask and how many
+    candidates it dropped."""
+    idx = np.flatnonzero(ok)
+    if not len(idx):
+        return ok.copy(), 0
+    row_of = np.argmin(np.abs(xy[idx, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    pen = None if penalty is None else np.asarray(penalty, float)[idx]
+    keep = choose_plants(
+        xy[idx, 0], row_of, np.asarray(votes)[idx], spacing, penalty=pen
+    )
+    out = ok.copy()
+    out[idx[~keep]] = False
+    return out, int((~keep).sum())

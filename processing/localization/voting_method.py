@@ -167,23 +167,17 @@ def _measure(
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
     if cfg.row_prior and ok.any():
-        ok, reasons["row_prior"] = _row_prior(xy_stem, votes, ok, row_y, cfg, failed)
+        # each soft rule a candidate fails counts against it
+        ok, reasons["row_prior"] = rowdp.keep_on_rows(
+            xy_stem,
+            votes,
+            ok,
+            row_y,
+            cfg.seed_spacing_m,
+            RULE_LOG_ODDS * np.asarray(failed),
+        )
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
-
-
-def _row_prior(xy, votes, ok, row_y, cfg: LocateConfig, failed=None):
-    """Keep, row by row, the plants the planter's spacing makes likely (rowdp);
-    each soft rule a candidate fails counts against it."""
-    idx = np.flatnonzero(ok)
-    row_of = np.argmin(np.abs(xy[idx, 1:2] - row_y[None, :]), axis=1)
-    pen = None if failed is None else RULE_LOG_ODDS * np.asarray(failed)[idx]
-    keep = rowdp.choose_plants(
-        xy[idx, 0], row_of, votes[idx], cfg.seed_spacing_m, penalty=pen
-    )
-    out = ok.copy()
-    out[idx[~keep]] = False
-    return out, int((~keep).sum())
 
 
 def _second_stalks(measure, kept, supp, measured, votes, ok, cfg) -> np.ndarray:

@@ -127,3 +127,55 @@ def test_without_stems_a_maximum_must_stand_within_a_plant_lean_of_its_row():
     xs = sorted(round(m.x_m, 1) for m in measured)
     assert xs == [0.0, 0.4]
     assert all(0.6 < m.height_m < 0.75 for m in measured)
+
+
+def _doubled(pm, seed_spacing_m: float):
+    """``pm`` with a second plant beside every plant, a fifth of the spacing along
+    its row: what a method that counts each plant twice gives."""
+    from dataclasses import replace
+
+    along = pm.frame.rotation[0] * 0.2 * seed_spacing_m * pm.frame.units_per_m
+    twins = tuple(
+        replace(p, plant_id=p.plant_id + 10_000, x=p.x + along[0], y=p.y + along[1])
+        for p in pm.plants
+    )
+    return replace(pm, plants=pm.plants + twins)
+
+
+def test_auto_keeps_the_map_nearer_the_planter(tof_small, monkeypatch):
+    """Where the stalks look unresolved, auto maps the cloud both ways and keeps the
+    map that stands nearer to what was sown; a method that fails leaves the other."""
+    from processing.errors import LocateError
+    from processing.localization.voting_method import locate as vote
+
+    fld, sc = tof_small
+    cfg = _cfg(fld.spec, units="m").with_(method="auto")
+    cloud = PointCloud(sc.xyz)
+    good = vote(cloud, cfg.with_(method="voting"))
+    bad = _doubled(good, cfg.seed_spacing_m)
+
+    def fail(*_a, **_k):
+        raise LocateError("no crop rows found")
+
+    monkeypatch.setattr(locate_stage, "choose_method", lambda c, k: ("density", "x"))
+    for voting, density, kept, expect in [
+        (good, bad, "voting", good),
+        (bad, good, "density", good),
+        (fail, bad, "density", bad),  # the only map, however poor
+        (good, fail, "voting", good),
+    ]:
+        methods = {
+            "voting": voting if callable(voting) else (lambda *a, m=voting, **k: m),
+            "density": density if callable(density) else (lambda *a, m=density, **k: m),
+        }
+        monkeypatch.setattr(locate_stage, "METHODS", methods)
+        pm, method, why = locate_stage.locate_auto(cloud, cfg)
+        assert method == kept and "both tried" in why
+        assert pm is expect
+    monkeypatch.setattr(locate_stage, "METHODS", {"voting": fail, "density": fail})
+    try:
+        locate_stage.locate_auto(cloud, cfg)
+    except LocateError as exc:
+        assert "no crop rows" in str(exc)
+    else:
+        raise AssertionError("both methods failed, and auto gave a map")
