@@ -12,10 +12,23 @@ import os
 import time
 from pathlib import Path
 
-from processing.flight_log_format import COLUMNS, EVENT_SEP, utc_text
-from processing.flight_log_format import number_text as _fmt
+from processing.flight_log_format import COLUMNS, EVENT_SEP, row_cells
 
 FLUSH_S = 1.0
+# the log's columns that the adapter's Telemetry holds under the same name
+NUMBER_FIELDS = (
+    "lat",
+    "lon",
+    "alt_amsl",
+    "alt_rel",
+    "roll",
+    "pitch",
+    "yaw",
+    "vn",
+    "ve",
+    "vd",
+    "battery_pct",
+)
 
 
 class FlightLog:
@@ -49,27 +62,14 @@ class FlightLog:
         if ev:
             self.events.append((t.time_boot_ms, ev))
         self._pending = []
-        self._w.writerow(
-            (
-                utc_text(unix_ms / 1000.0),
-                t.time_boot_ms,
-                _fmt(t.lat, 8),
-                _fmt(t.lon, 8),
-                _fmt(t.alt_amsl, 3),
-                _fmt(t.alt_rel, 3),
-                _fmt(t.roll, 2),
-                _fmt(t.pitch, 2),
-                _fmt(t.yaw, 2),
-                _fmt(self.gimbal[0], 2),
-                _fmt(self.gimbal[1], 2),
-                _fmt(t.vn, 2),
-                _fmt(t.ve, 2),
-                _fmt(t.vd, 2),
-                _fmt(t.battery_pct, 1),
-                t.mode,
-                ev,
-            )
+        values = {c: getattr(t, c) for c in NUMBER_FIELDS}
+        values.update(
+            gimbal_pitch=self.gimbal[0],
+            gimbal_yaw=self.gimbal[1],
+            flight_mode=t.mode,
+            event=ev,
         )
+        self._w.writerow(row_cells(unix_ms / 1000.0, t.time_boot_ms, values))
         self.rows += 1
         now = time.monotonic()
         if now - self._last_flush >= FLUSH_S:

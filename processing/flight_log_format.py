@@ -53,6 +53,36 @@ def utc_seconds(text: str | None) -> float:
     return d.timestamp()
 
 
+# decimals of each number column as written: 1 mm in latitude and longitude, 1 mm in
+# altitude, 0.01° in angles, 1 cm/s in speed, 0.1 % of the battery
+DECIMALS = {
+    "lat": 8,
+    "lon": 8,
+    "alt_amsl": 3,
+    "alt_rel": 3,
+    "roll": 2,
+    "pitch": 2,
+    "yaw": 2,
+    "gimbal_pitch": 2,
+    "gimbal_yaw": 2,
+    "vn": 2,
+    "ve": 2,
+    "vd": 2,
+    "battery_pct": 1,
+}
+
+
+def row_cells(unix_s: float, time_boot_ms: int, values: dict) -> list[str]:
+    """One row of flight.csv in COLUMNS order: the UTC time from ``unix_s``, the
+    vehicle's clock, then ``values`` by column name (numbers with their DECIMALS,
+    text as given); a column missing from ``values`` is left empty."""
+    cells = [utc_text(unix_s), str(int(time_boot_ms))]
+    for c in COLUMNS[2:]:
+        v = values.get(c)
+        cells.append(number_text(v, DECIMALS[c]) if c in DECIMALS else (v or ""))
+    return cells
+
+
 def number_text(v, decimals: int) -> str:
     """A number cell: fixed decimals, empty where there is no value."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):

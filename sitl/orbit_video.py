@@ -25,7 +25,7 @@ from mission.camera import CAMERAS
 from mission.orbit import LocalFrame
 from mission.plot import Plot, plot_geojson
 from processing.atomic import write_text
-from processing.flight_log_format import COLUMNS, utc_text
+from processing.flight_log_format import COLUMNS, row_cells
 
 
 @dataclass(frozen=True)
@@ -134,25 +134,26 @@ def make(
             if abs((tb - t_video) - round(tb - t_video)) < 0.05:  # once a second
                 event = f"camera_start_ms={int(round((t_video + o.latency_s) * 1000))}"
         wr.writerow(
-            [
-                utc_text(utc0 + float(tb)),
+            row_cells(
+                utc0 + float(tb),
                 int(round(tb * 1000)),
-                f"{lat:.8f}",
-                f"{lon:.8f}",
-                f"{o.home_alt_amsl_m + pu:.3f}",
-                f"{pu:.3f}",
-                "0.00",
-                "0.00",
-                f"{yaw:.2f}",
-                f"{pitch:.2f}",
-                "",
-                "0.00",
-                "0.00",
-                "0.00",
-                "90.0",
-                "MISSION",
-                event,
-            ]
+                {
+                    "lat": lat,
+                    "lon": lon,
+                    "alt_amsl": o.home_alt_amsl_m + pu,
+                    "alt_rel": pu,
+                    "roll": 0.0,
+                    "pitch": 0.0,
+                    "yaw": yaw,
+                    "gimbal_pitch": pitch,
+                    "vn": 0.0,
+                    "ve": 0.0,
+                    "vd": 0.0,
+                    "battery_pct": 90.0,
+                    "flight_mode": "MISSION",
+                    "event": event,
+                },
+            )
         )
     write_text(survey / "flight.csv", buf.getvalue())
     write_text(survey / "plot.geojson", json.dumps(plot_geojson(plot), indent=2) + "\n")
