@@ -210,9 +210,11 @@ def flight_date(path: str | Path) -> dt.date | None:
     try:
         with open(path, newline="") as fh:
             for row in csv.DictReader(fh):
-                t = (row.get("time_utc") or "").strip()
-                if t:
-                    return dt.date.fromisoformat(t[:10])
-    except (OSError, ValueError, csv.Error):
+                if (row.get("time_utc") or "").strip():
+                    unix_s = utc_seconds(row["time_utc"])
+                    if not np.isfinite(unix_s):
+                        return None
+                    return dt.datetime.fromtimestamp(unix_s, dt.timezone.utc).date()
+    except (OSError, csv.Error):
         return None
     return None

@@ -115,3 +115,19 @@ def test_video_starts_when_the_camera_says_and_a_bad_report_is_named(tmp_path):
     )
     with pytest.raises(FlightLogError, match=r"bad\.csv: event 'camera_start_ms=soon'"):
         read_flight_log(bad).video_windows()
+
+
+def test_flight_date_is_the_utc_date_of_the_first_timed_sample(tmp_path):
+    from processing.flight_log import flight_date
+
+    def log(*times):
+        p = tmp_path / "flight.csv"
+        p.write_text("time_utc,time_boot_ms\n" + "".join(f"{t},1\n" for t in times))
+        return p
+
+    assert str(flight_date(log("", "2026-06-20T15:00:00.000Z"))) == "2026-06-20"
+    # a time with its zone: the date in UTC, not the local one
+    assert str(flight_date(log("2026-06-21T01:30:00+02:00"))) == "2026-06-20"
+    assert flight_date(log("2026-13-45T00:00:00Z")) is None
+    assert flight_date(log("")) is None
+    assert flight_date(tmp_path / "VID_0001.SRT") is None
