@@ -147,17 +147,11 @@ def _stages(job: SurveyJob, out: Path, emit) -> list[str]:
 
 
 def cloud_config(job: SurveyJob):
-    """The locate configuration `survey locate CLOUD --plot PLOT` would use."""
-    from processing.localization.config import PRESETS
+    """The locate configuration `survey locate CLOUD --plot PLOT` would use: the
+    survey's (pipeline.locate_config) in the cloud's own units and soil."""
+    from processing.pipeline import locate_config
 
-    return PRESETS["maize"].with_(
-        method=job.method,
-        units=job.units,
-        soil=job.soil,
-        row_spacing_m=job.plot.row_spacing_m,
-        seed_spacing_m=job.plot.seed_spacing_m,
-        stalk_diameter_m=job.plot.stalk_diameter_m,
-    )
+    return locate_config(job.plot, job.method).with_(units=job.units, soil=job.soil)
 
 
 def _one_line(exc: BaseException) -> str:
