@@ -29,11 +29,12 @@ AUTO_LOW_SHARE = 0.08  # of the plant points in the canopy's lowest quarter
 
 
 def choose_method(cloud, cfg: LocateConfig) -> tuple[str, str]:
-    """``--method auto``: cylinder votes need stalks in the cloud. Where the plant
-    points reach down to the soil (a close-range or ToF cloud: a fifth of them in
-    the canopy's lowest quarter) the voting method is used; where the plants are
-    seen as leaves from above (the video's dense cloud from altitude: a fortieth)
-    the density method. Returns the method and why, on a sample of the cloud."""
+    """``--method auto``'s first look: cylinder votes need stalks in the cloud.
+    Where the plant points reach down to the soil (a close-range or ToF cloud: at
+    least AUTO_LOW_SHARE of them in the canopy's lowest quarter) the voting method
+    is used; where the plants are seen as leaves from above (the video's dense
+    cloud from altitude: a few per cent) density is tried beside it (locate_auto).
+    Returns the method and why, on a sample of the cloud."""
     from processing.localization import field_frame as ff
 
     sample = cloud.xyz[:: max(1, len(cloud) // 300_000)]
@@ -61,8 +62,8 @@ def locate_auto(cloud, cfg: LocateConfig, progress=None) -> tuple[PlantMap, str,
     """``--method auto``: voting where the stalks are in the cloud (choose_method).
     Where they look unresolved, both methods map the cloud and the map that stands
     nearer to what the planter sowed is kept (selfcheck.disagreement): votes can
-    still hold where a fifth of the points is not low down, and density maxima
-    double plants where leaves make several. Returns the map, its method and why."""
+    still hold where few points lie low down, and density maxima double plants
+    where a plant's leaves make several. Returns the map, its method and why."""
     method, why = choose_method(cloud, cfg)
     if method == "voting":
         return (
@@ -70,14 +71,15 @@ def locate_auto(cloud, cfg: LocateConfig, progress=None) -> tuple[PlantMap, str,
             method,
             why,
         )
-    maps, notes = {}, []
+    maps, notes, failure = {}, [], None
     for m in ("voting", "density"):
         try:
             maps[m] = METHODS[m](cloud, cfg.with_(method=m), progress)
         except LocateError as exc:
             notes.append(f"{m} gave no map ({exc})")
+            failure = exc
     if not maps:
-        raise LocateError(notes[-1].split(" (", 1)[1].rstrip(")"))
+        raise failure
     score = {
         m: selfcheck.disagreement(
             selfcheck.check(pm, cfg.seed_spacing_m, cfg.row_spacing_m)
