@@ -221,6 +221,13 @@ def _vehicle_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--no-shadows", action="store_true")
     c.add_argument(
+        "--renderer",
+        choices=("raster", "raycast"),
+        default="raster",
+        help="raster: OpenGL on the CPU (Mesa llvmpipe), the default; raycast: "
+        "open3d ray casting, the slow reference",
+    )
+    c.add_argument(
         "--days-after-planting",
         type=float,
         metavar="D",
@@ -249,6 +256,14 @@ def _camera(a, ap, p):
         p.error(str(e))
     if a.days_after_planting is not None and not 0 <= a.days_after_planting <= 200:
         p.error("--days-after-planting must be within 0..200")
+    if a.renderer == "raster":
+        from sitl.camera import RendererUnavailable
+        from sitl.raster import check_available
+
+        try:
+            check_available()
+        except RendererUnavailable as e:
+            p.error(str(e))
     world = World(plot, a.seed, a.days_after_planting)
     sd = Path(a.sd_card)
     write_truth(world, sd)
@@ -263,6 +278,7 @@ def _camera(a, ap, p):
         not a.no_shadows,
         drift_ppm=a.camera_drift_ppm,
         days_after_planting=a.days_after_planting,
+        renderer=a.renderer,
     )
     return CameraComponent(ap, cfg, world.frame)
 

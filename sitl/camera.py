@@ -1,7 +1,12 @@
 """The simulated camera: a pinhole with radial distortion that renders the world
-from a pose, on the CPU (open3d's RaycastingScene), with sun light and shadows,
-textured soil and grass, exposure noise and motion blur. Holds no physics: a pose
-and the world in, an image out.
+from a pose, on the CPU, with sun light and shadows, textured soil and grass,
+exposure noise and motion blur. Holds no physics: a pose and the world in, an
+image out.
+
+Two renderers draw the same model: "raster" (the default, `sitl.raster`: OpenGL
+on Mesa's llvmpipe, about 7 frames a second at 1920x1080 on two cores) and
+"raycast" (here: open3d's RaycastingScene, exact per-pixel shadow rays, about
+0.4 frames a second), the reference the rasteriser is checked against.
 
 Frames: world ENU metres about the plot centre; camera x right, y down, z forward.
 """
@@ -144,14 +149,48 @@ def rays(intr: Intrinsics, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
     return orig.astype(np.float32), dirs.astype(np.float32)
 
 
+RENDERERS = ("raster", "raycast")
+
+
+class RendererUnavailable(RuntimeError):
+    """The chosen renderer cannot run on this machine (the message says why)."""
+
+
 def render(
     world: World,
     intr: Intrinsics,
     pose: Pose,
     look: Look = Look(),
     rng: np.random.Generator | None = None,
+    renderer: str = "raster",
 ) -> np.ndarray:
     """The frame as 8-bit BGR (OpenCV's order), H x W x 3."""
+    if renderer == "raycast":
+        return _raycast(world, intr, pose, look, rng)
+    if renderer != "raster":
+        raise ValueError(f"renderer {renderer!r}: expected one of {RENDERERS}")
+    return rasteriser(world).render(intr, pose, look, rng)
+
+
+def rasteriser(world: World):
+    """The world's OpenGL renderer in this process (made on first use)."""
+    r = getattr(world, "_raster", None)
+    if r is None:
+        from sitl.raster import Raster, check_available
+
+        check_available()
+        r = world._raster = Raster(world)
+    return r
+
+
+def _raycast(
+    world: World,
+    intr: Intrinsics,
+    pose: Pose,
+    look: Look,
+    rng: np.random.Generator | None,
+) -> np.ndarray:
+    """The reference renderer: a primary and a shadow ray per pixel."""
     import open3d as o3d
 
     scene = world.scene

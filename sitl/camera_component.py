@@ -45,6 +45,7 @@ class CameraConfig:
     start_latency_s: float = 0.25
     drift_ppm: float = 50.0
     days_after_planting: float | None = None  # None: the plot's crop as drawn
+    renderer: str = "raster"  # sitl.camera.RENDERERS
 
 
 class CameraComponent:
@@ -64,6 +65,7 @@ class CameraComponent:
             cfg.k1,
             cfg.shadows,
             cfg.days_after_planting,
+            cfg.renderer,
         )
         self.pitch_deg, self.yaw_deg = -45.0, 0.0  # gimbal, absolute (earth frame)
         self.commanded_pitch_deg = -45.0

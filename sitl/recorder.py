@@ -2,8 +2,8 @@
 and writes them into an MP4 on the simulated SD card, finalized (renamed into
 place) when recording stops, as a real camera closes its file.
 
-Why behind, in a worker: rendering a frame takes 0.1-0.7 s on this CPU while the
-simulation runs at 10x real time, so rendering in the loop would either slow the
+Why behind, in a worker: rendering a frame takes 0.05-0.15 s on this CPU (0.7-2.7 s
+with the ray caster) while the simulation runs at 10x real time, so rendering in the loop would either slow the
 vehicle's clock or drop frames. The camera instead records each frame's pose at
 its own instant in vehicle time; the worker renders them in order, however far
 behind, so the video matches the flight log exactly and vehicle time never drifts.
@@ -39,6 +39,7 @@ def _worker(
     k1: float,
     shadows: bool,
     days_after_planting: float | None,
+    renderer: str,
     jobs: mp.Queue,
     done: mp.Queue,
 ) -> None:
@@ -73,7 +74,7 @@ def _worker(
                 job.roll_deg,
                 job.yaw_rate_dps,
             )
-            writer.write(render(world, intr, pose, look, rng))
+            writer.write(render(world, intr, pose, look, rng, renderer))
             poses.append(job)
             count += 1
         elif kind == "close" and writer is not None:
@@ -137,6 +138,7 @@ class Recorder:
         k1: float = 0.0,
         shadows: bool = True,
         days_after_planting: float | None = None,
+        renderer: str = "raster",
     ):
         ctx = mp.get_context("spawn")
         self._jobs, self._done = ctx.Queue(), ctx.Queue()
@@ -150,6 +152,7 @@ class Recorder:
                 k1,
                 shadows,
                 days_after_planting,
+                renderer,
                 self._jobs,
                 self._done,
             ),

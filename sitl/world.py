@@ -141,7 +141,11 @@ def _leaves(p: Plant, fld: Field, rng, steps: int = 10):
     return np.vstack(verts), np.vstack(faces).astype(np.int32)
 
 
-def _soil(fld: Field, step_m: float = 0.04):
+def _soil(fld: Field):
+    """The tilled soil as a height grid. Its finest relief is the tillage ridge,
+    one period per row spacing; twelve samples a period keep the grid within 3.5 %
+    of the ridge's amplitude (under a millimetre for a 2 cm ridge)."""
+    step_m = min(0.06, fld.spec.row_spacing_m / 12)
     x0, x1, y0, y1 = fld.extent_m
     xs = np.arange(x0 - 0.6, x1 + 0.6 + 1e-9, step_m)
     ys = np.arange(y0 - 0.6, y1 + 0.6 + 1e-9, step_m)

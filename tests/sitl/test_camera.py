@@ -14,7 +14,14 @@ from matplotlib.path import Path as Polygon
 
 from mission.orbit import LocalFrame
 from mission.plot import read_plot
-from sitl.camera import Intrinsics, Pose, camera_rotation, render
+from sitl.camera import (
+    Intrinsics,
+    Look,
+    Pose,
+    RendererUnavailable,
+    camera_rotation,
+    render,
+)
 from sitl.world import World, write_truth
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "flightplans" / "example_plot.geojson"
@@ -103,10 +110,12 @@ def project(intr: Intrinsics, pose: Pose, pts_enu: np.ndarray):
     return uv, ok
 
 
-@pytest.mark.parametrize("k1", [0.0, -0.08])
-def test_truth_plants_land_on_plant_pixels(world, k1):
+@pytest.mark.parametrize(
+    "k1,renderer", [(0.0, "raster"), (-0.08, "raster"), (-0.08, "raycast")]
+)
+def test_truth_plants_land_on_plant_pixels(world, k1, renderer):
     """From orbit poses, every plant's upper stalk projects through the camera model
-    onto plant-coloured pixels, and the same points 6 m off do not."""
+    onto plant-coloured pixels, and the same points 6 m off do not (both renderers)."""
     intr = Intrinsics(640, 360, k1=k1)
     tops = np.array(
         [
@@ -128,7 +137,7 @@ def test_truth_plants_land_on_plant_pixels(world, k1):
         pos = (16 * math.sin(a), 16 * math.cos(a), 17.0)
         yaw = math.degrees(math.atan2(-pos[0], -pos[1])) % 360
         pose = Pose(pos, yaw, -math.degrees(math.atan2(17.0 - 1.25, 16.0)))
-        img = render(world, intr, pose)
+        img = render(world, intr, pose, renderer=renderer)
         uv, ok = project(intr, pose, tops)
         assert ok.mean() > 0.95
         assert _green(img, uv[ok]).mean() > 0.9
@@ -141,3 +150,60 @@ def test_render_is_a_frame_of_the_right_size_with_light_and_shade(world):
     img = render(world, intr, Pose((0.0, -20.0, 15.0), 0.0, -35.0))
     assert img.shape == (180, 320, 3) and img.dtype == np.uint8
     assert img.std() > 10  # texture, shadows: not a flat colour
+
+
+def _orbit_pose(ang_deg: float, yaw_rate_dps: float = 0.0) -> Pose:
+    a = math.radians(ang_deg)
+    pos = (16 * math.sin(a), 16 * math.cos(a), 17.0)
+    yaw = math.degrees(math.atan2(-pos[0], -pos[1])) % 360
+    return Pose(pos, yaw, -45.0, yaw_rate_dps=yaw_rate_dps)
+
+
+def test_the_rasteriser_draws_what_the_ray_caster_draws(world):
+    """Without noise, the two renderers agree pixel by pixel on what is plant,
+    how bright the frame is and where the shadows fall; only the soil's texture
+    hash differs (a few levels of 255)."""
+    intr, look = Intrinsics(640, 360), Look(noise_sd=0.0, gain_jitter=0.0)
+    for ang in (30, 200):
+        pose = _orbit_pose(ang)
+        g = render(world, intr, pose, look).astype(float)
+        r = render(world, intr, pose, look, renderer="raycast").astype(float)
+        plant = [im[..., 1] > 1.35 * im[..., 2] + 5 for im in (g, r)]
+        assert (plant[0] == plant[1]).mean() > 0.995
+        assert abs(g.mean() - r.mean()) < 2.0
+        shade = [(im.mean(axis=2) < 80).mean() for im in (g, r)]
+        assert shade[1] > 0.01 and abs(shade[0] - shade[1]) < 0.2 * shade[1]
+        assert np.median(np.abs(g - r).mean(axis=2)) < 8
+
+
+def test_raster_frames_carry_noise_blur_and_the_seed(world):
+    intr, pose = Intrinsics(320, 180), _orbit_pose(90)
+    rng = np.random.default_rng
+    a = render(world, intr, pose, rng=rng(1)).astype(float)
+    assert np.array_equal(a, render(world, intr, pose, rng=rng(1)))  # seeded
+    b = render(world, intr, pose, rng=rng(2)).astype(float)
+    assert 0.5 < np.abs(a - b).mean() < 15  # fresh exposure noise, same scene
+    flat = render(world, intr, pose, Look(noise_sd=0.0, gain_jitter=0.0))
+    fast = render(
+        world,
+        intr,
+        _orbit_pose(90, yaw_rate_dps=600.0),
+        Look(noise_sd=0.0, gain_jitter=0.0),
+    )
+
+    def grad(im):
+        return np.abs(np.diff(im.astype(float), axis=1)).mean()
+
+    assert grad(fast) < 0.7 * grad(flat)  # a 5-pixel streak along the turn
+
+
+def test_without_opengl_the_rasteriser_says_what_to_install(world, monkeypatch):
+    import moderngl
+
+    def no_gl(*a, **k):
+        raise RuntimeError("no EGL display")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", no_gl)
+    fresh = World(read_plot(EXAMPLE), seed=3)
+    with pytest.raises(RendererUnavailable, match="libegl1 libegl-mesa0"):
+        render(fresh, Intrinsics(64, 36), _orbit_pose(0))
