@@ -19,6 +19,7 @@ import argparse
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -87,6 +88,8 @@ def run(jobs_dir: Path, farm: Path, workers: int) -> dict:
 
     jobs, bad = read_jobs(jobs_dir, farm)
     assert not bad, bad
+    # 960x540 videos: their stalks are under 2 px (timings, not a map's accuracy)
+    jobs = [replace(j, allow_unresolved=True) for j in jobs]
     with open_client(ClusterOptions(workers=workers)) as client:
         client.run(lambda: None)  # the workers are up: time the surveys only
         t0 = time.perf_counter()

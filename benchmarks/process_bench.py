@@ -103,7 +103,8 @@ def main() -> None:
     cam = CAMERAS["sitl"]
     lens = Lens(cam.sensor_w_mm, cam.sensor_h_mm, cam.focal_mm)
     # 3.6 degrees between video frames: with 3-degree bins every frame is a key frame
-    settings = ProcessSettings(spacing_deg=3.0, method="density")
+    # timings at every size, the ones that do not resolve the stalks too
+    settings = ProcessSettings(spacing_deg=3.0, method="density", allow_unresolved=True)
     t0 = time.perf_counter()
     data = pipeline.process(
         files["video"],

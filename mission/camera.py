@@ -103,6 +103,26 @@ CAMERAS: dict[str, CameraModel] = {
 }
 
 
+# The 16:9 video modes cameras record, smallest first.
+VIDEO_SIZES: tuple[tuple[int, int], ...] = (
+    (640, 360),
+    (960, 540),
+    (1280, 720),
+    (1920, 1080),
+    (2560, 1440),
+    (3840, 2160),
+)
+
+
+def video_size_for(width_px: int) -> tuple[tuple[int, int], bool]:
+    """The smallest video mode at least this wide, and whether one is (else the
+    largest)."""
+    for w, h in VIDEO_SIZES:
+        if w >= width_px:
+            return (w, h), True
+    return VIDEO_SIZES[-1], False
+
+
 @dataclass(frozen=True)
 class VehicleModel:
     name: str

@@ -10,7 +10,7 @@ import argparse
 import logging
 import sys
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USER = 0, 1, 2
+EXIT_OK, EXIT_INTERNAL, EXIT_USER, EXIT_NO_MAP = 0, 1, 2, 3
 
 
 class UserError(Exception):
@@ -70,12 +70,15 @@ def main(argv: list[str] | None = None) -> int:
         stream=sys.stderr,
     )
     from mission.plot import PlotError
-    from processing.errors import ProcessingError
+    from processing.errors import NoMapError, ProcessingError
 
     try:
         if args.command == "sitl":
             return cmd_sitl(args, rest)
         return args.run(args, UserError)
+    except NoMapError as exc:  # the data were good, the survey cannot give a map
+        print(f"survey: no map: {exc}", file=sys.stderr)
+        return EXIT_NO_MAP
     except (UserError, ProcessingError, PlotError) as exc:
         print(f"survey: error: {exc}", file=sys.stderr)
         return EXIT_USER

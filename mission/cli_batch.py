@@ -55,6 +55,9 @@ def add_parser(sub) -> None:
         help="retries of a survey that fails unexpectedly (default 1); a survey "
         "whose input is bad is not retried",
     )
+    from mission.cli_process import add_allow_unresolved
+
+    add_allow_unresolved(b)
     b.set_defaults(run=cmd_batch)
 
 
@@ -114,6 +117,10 @@ def cmd_batch(args, user_error) -> int:
     opts = _options(args, user_error)
     farm = Path(args.out)
     jobs, unreadable = read_jobs(Path(args.jobs), farm)
+    if args.allow_unresolved:
+        from dataclasses import replace
+
+        jobs = [replace(j, allow_unresolved=True) for j in jobs]
     con = Console(stderr=True)
     videos = sum(j.kind == "video" for j in jobs)
     con.print(

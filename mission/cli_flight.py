@@ -49,6 +49,9 @@ def add_parsers(sub) -> None:
         action="store_true",
         help="with --process: only the quick verdict on the video",
     )
+    from mission.cli_process import add_allow_unresolved
+
+    add_allow_unresolved(fl)
     _orbit_options(fl)
     fl.set_defaults(run=cmd_plot)
 
@@ -210,6 +213,7 @@ def cmd_plot(args, user_error) -> int:
         "auto",
         3.0,
         user_error,
+        args.allow_unresolved,
     )
 
 

@@ -61,6 +61,16 @@ def add_options(p) -> None:
         metavar="DEG",
         help="key frames round the orbit (default 3)",
     )
+    add_allow_unresolved(p)
+
+
+def add_allow_unresolved(p) -> None:
+    p.add_argument(
+        "--allow-unresolved",
+        action="store_true",
+        help="process a video whose stalks span under 2 px (refused, exit 3, "
+        "otherwise): the map is made, its self-check says it is unreliable",
+    )
 
 
 def _lens(camera_name: str | None, log_path: Path, user_error):
@@ -117,11 +127,21 @@ def cmd_process(args, user_error) -> int:
         args.method,
         args.key_frame_deg,
         user_error,
+        args.allow_unresolved,
     )
 
 
 def run(
-    video, log_path, plot_path, out, camera_name, quick, method, spacing_deg, user_error
+    video,
+    log_path,
+    plot_path,
+    out,
+    camera_name,
+    quick,
+    method,
+    spacing_deg,
+    user_error,
+    allow_unresolved: bool = False,
 ) -> int:
     from mission.plot import read_plot
     from processing import pipeline
@@ -145,7 +165,10 @@ def run(
             )
         else:
             settings = replace(
-                ProcessSettings(), spacing_deg=spacing_deg, method=method
+                ProcessSettings(),
+                spacing_deg=spacing_deg,
+                method=method,
+                allow_unresolved=allow_unresolved,
             )
             data = pipeline.process(
                 video, log_path, plot_info(plot), out, lens, settings, progress

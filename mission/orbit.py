@@ -24,6 +24,7 @@ from pyproj import Geod, Transformer
 
 from mission.camera import CameraModel, VehicleModel
 from mission.plot import Plot
+from processing.survey_params import STALK_PX_MIN  # the processing's own floor
 
 WASH_HALF_ANGLE_DEG = 15.0
 WASH_BASE_M = 3.0
@@ -86,6 +87,7 @@ class OrbitPlan:
     ring_lat_lon_deg: tuple[tuple[float, float], ...]  # first == last: the loop closed
     gsd_centre_m: float
     gsd_far_m: float
+    stalk_px: float  # the plot's stalk diameter in pixels at the centre's distance
     frame_step_deg: float  # between neighbouring video frames
     worst_frame_use: float  # of the half-frame, the plot's farthest corner
     flight_time_s: float
@@ -233,6 +235,15 @@ def _finish(plot, cam, veh, st, geo: _Geometry, elev, radius, alt, notes) -> Orb
         max(np.linalg.norm(corners - np.array([radius, 0.0, alt]) * [1, 1, 1], axis=1))
     )
     gsd_c, gsd_far = cam.gsd_m(dist), cam.gsd_m(far)
+    stalk_px = plot.stalk_diameter_m / gsd_c
+    if stalk_px < STALK_PX_MIN:
+        need = width_for_stalks(cam.width_px, stalk_px)
+        notes.append(
+            f"the camera cannot resolve the stalks: a {100 * plot.stalk_diameter_m:.1f} "
+            f"cm stalk spans {stalk_px:.1f} px at the plot centre, {STALK_PX_MIN:g} are "
+            f"needed to find stems; film at {need} px wide or more, or fly closer "
+            "(--elevation, a smaller plot); stand counts from such video are unreliable"
+        )
     key = math.radians(st.keyframe_deg)
     v_frames = cam.fps * key * radius / st.frames_per_keyframe
     v_blur = st.max_blur_px * gsd_far * radius / (max(r_edge, 0.1) * cam.exposure_s)
@@ -279,6 +290,7 @@ def _finish(plot, cam, veh, st, geo: _Geometry, elev, radius, alt, notes) -> Orb
         ring_lat_lon_deg=ring,
         gsd_centre_m=gsd_c,
         gsd_far_m=gsd_far,
+        stalk_px=stalk_px,
         frame_step_deg=math.degrees(speed / radius / cam.fps),
         worst_frame_use=worst,
         flight_time_s=t,
@@ -287,6 +299,11 @@ def _finish(plot, cam, veh, st, geo: _Geometry, elev, radius, alt, notes) -> Orb
         fence_max_alt_m=alt + 20.0,
         notes=tuple(notes),
     )
+
+
+def width_for_stalks(width_px: int, stalk_px: float) -> int:
+    """The frame width at which the same lens and orbit resolve the stalks."""
+    return int(math.ceil(width_px * STALK_PX_MIN / max(stalk_px, 1e-9)))
 
 
 def replan_from(plan: OrbitPlan, home_lat_lon_deg) -> OrbitPlan:
@@ -322,6 +339,11 @@ def describe(plan: OrbitPlan) -> list[tuple[str, str]]:
             "ground resolution",
             f"{100 * plan.gsd_centre_m:.2f} cm/px at the centre, "
             f"{100 * plan.gsd_far_m:.2f} cm/px at the far corner",
+        ),
+        (
+            "stalks",
+            f"{100 * plan.plot.stalk_diameter_m:.1f} cm, {plan.stalk_px:.1f} px across "
+            f"at the centre ({STALK_PX_MIN:g} needed)",
         ),
         ("prop wash", f"{plan.standoff_m:.1f} m between the orbit and the plot edge"),
         (

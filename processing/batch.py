@@ -58,6 +58,7 @@ class SurveyJob:
     units: str = "auto"
     soil: str = "auto"
     key_frame_deg: float = 3.0
+    allow_unresolved: bool = False  # videos: as survey process --allow-unresolved
 
     @property
     def folder(self) -> str:
@@ -134,6 +135,7 @@ def _stages(job: SurveyJob, out: Path, emit) -> list[str]:
             ProcessSettings(),
             spacing_deg=job.key_frame_deg,
             method=job.method,
+            allow_unresolved=job.allow_unresolved,
         )
         cam = job.camera or {}
         lens = Lens(cam["sensor_w_mm"], cam["sensor_h_mm"], cam["focal_mm"])

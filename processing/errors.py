@@ -9,6 +9,11 @@ class CloudFormatError(ProcessingError):
     """A point-cloud file that cannot be read: missing, empty, truncated, garbage."""
 
 
+class NoMapError(ProcessingError):
+    """The survey's data were read, but cannot give a map (the video does not
+    resolve the plants, too few frames register, no rows): fly again."""
+
+
 class LocateError(ProcessingError):
     """The cloud holds no usable field (too few points, no rows, bad options)."""
 

@@ -24,8 +24,11 @@ from dataclasses import asdict
 from pathlib import Path
 
 from processing import stages
+from processing.dense import DenseError
+from processing.errors import LocateError, NoMapError
 from processing.manifest import Manifest
-from processing.survey_params import Lens, PlotInfo, ProcessSettings
+from processing.reconstruct import ReconstructionError
+from processing.survey_params import STALK_PX_MIN, Lens, PlotInfo, ProcessSettings
 from processing.video import probe
 
 log = logging.getLogger("processing")
@@ -87,9 +90,47 @@ def process(
     out.mkdir(parents=True, exist_ok=True)
     st = StageRunner(out, progress)
     info = probe(video)
-    origin = stages.enu_origin(stages.read_track(flight_log), plot)
+    track = stages.read_track(flight_log)
+    origin = stages.enu_origin(track, plot)
     intr = lens.intrinsics(info.width_px, info.height_px)
     s = settings or ProcessSettings()
+    stalk_px = stages.stalk_pixels(track, plot, intr.fx)
+    unresolved = stalk_px is not None and stalk_px < STALK_PX_MIN
+    resolution = (
+        f"a {100 * plot.stalk_diameter_m:.1f} cm stalk spans {stalk_px:.1f} px at "
+        f"the plot centre in this {info.width_px}x{info.height_px} video, "
+        f"{STALK_PX_MIN:g} are needed"
+        if stalk_px is not None
+        else ""
+    )
+    if unresolved and not s.allow_unresolved:
+        raise NoMapError(
+            f"{video}: the video cannot resolve the stalks: {resolution}; fly "
+            "closer or film at a higher resolution (survey plan says which), or "
+            "--allow-unresolved to try anyway"
+        )
+    try:
+        return _stages(
+            video, flight_log, plot, out, (info, intr), s, st, origin, stalk_px
+        )
+    except (ReconstructionError, DenseError, LocateError) as e:
+        why = f" ({resolution})" if unresolved else ""
+        raise NoMapError(f"{video}: no map: {e}{why}") from e
+
+
+def _resolution_warnings(stalk_px: float | None) -> list[str]:
+    if stalk_px is None or stalk_px >= STALK_PX_MIN:
+        return []
+    return [
+        f"the video does not resolve the stalks ({stalk_px:.1f} px across, "
+        f"{STALK_PX_MIN:g} needed): stem positions and the stand count are unreliable"
+    ]
+
+
+def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> dict:
+    """The stages of `process`, chained through the manifest; ``camera`` is the
+    video's probe and intrinsics."""
+    info, intr = camera
 
     fr = st.run(
         "frames",
@@ -183,7 +224,9 @@ def process(
         survey["timings_s"] = {
             k: v["timings_s"]["total"] for k, v in st.manifest.data["stages"].items()
         } | {"locate": data["timings_s"].get("total", 0.0)}
-        stages.add_survey(summary, survey)
+        if stalk_px is not None:
+            survey["stalk_px"] = round(stalk_px, 2)
+        stages.add_survey(summary, survey, _resolution_warnings(stalk_px))
         return {"written": written}
 
     loc = st.run(

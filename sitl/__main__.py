@@ -210,7 +210,13 @@ def _vehicle_parser() -> argparse.ArgumentParser:
         help="the camera's SD card: videos in DCIM/100MEDIA, the field's "
         "truth in truth/ (default %(default)s)",
     )
-    c.add_argument("--frame-size", default="640x360", metavar="WxH")
+    c.add_argument(
+        "--frame-size",
+        default="plan",
+        metavar="WxH",
+        help="the video's frame size; 'plan' (the default): the smallest 16:9 "
+        "mode in which the orbit the planner flies over --plot resolves its stalks",
+    )
     c.add_argument("--fps", type=float, default=10.0, help="frame rate (default 10)")
     c.add_argument("--lens-k1", type=float, default=0.0, help="radial distortion")
     c.add_argument(
@@ -238,6 +244,31 @@ def _vehicle_parser() -> argparse.ArgumentParser:
     return p
 
 
+def planned_frame_size(plot) -> tuple[tuple[int, int], str]:
+    """The video mode the survey of this plot needs from the simulator's camera:
+    the smallest in which the planned orbit resolves the plot's stalks; and a line
+    saying so."""
+    from mission.camera import CAMERAS, VEHICLES, video_size_for
+    from mission.orbit import OrbitSettings, PlanError, plan_orbit, width_for_stalks
+
+    cam = CAMERAS["sitl"]
+    st = OrbitSettings()
+    if plot.crop_height_m is not None:  # as `survey plan` aims
+        st = OrbitSettings(crop_height_m=plot.crop_height_m)
+    try:
+        plan = plan_orbit(plot, cam, VEHICLES["sitl"], st)
+    except PlanError as e:
+        return (cam.width_px, cam.height_px), f"the plan's own size (no orbit: {e})"
+    (w, h), ok = video_size_for(width_for_stalks(cam.width_px, plan.stalk_px))
+    px = plan.stalk_px * w / cam.width_px
+    why = (
+        f"{100 * plot.stalk_diameter_m:.1f} cm stalks {px:.1f} px across at the centre"
+    )
+    if not ok:
+        why += " (the largest mode, still under 2 px: the stems will not be found)"
+    return (w, h), why
+
+
 def _camera(a, ap, p):
     """The camera component, its world and the truth on the SD card."""
     from mission.plot import PlotError, read_plot
@@ -245,15 +276,22 @@ def _camera(a, ap, p):
     from sitl.world import World, write_truth
 
     try:
-        w, h = (int(v) for v in a.frame_size.lower().split("x"))
-    except ValueError:
-        p.error(f"--frame-size {a.frame_size!r}: expected WxH, e.g. 640x360")
-    if not (16 <= w <= 4096 and 16 <= h <= 4096) or not 0.5 <= a.fps <= 120:
-        p.error("--frame-size or --fps out of range")
-    try:
         plot = read_plot(a.plot)
     except PlotError as e:
         p.error(str(e))
+    if a.frame_size == "plan":
+        (w, h), why = planned_frame_size(plot)
+        if not a.quiet:
+            print(f"camera: {w}x{h}, the size the survey needs: {why}", flush=True)
+    else:
+        try:
+            w, h = (int(v) for v in a.frame_size.lower().split("x"))
+        except ValueError:
+            p.error(
+                f"--frame-size {a.frame_size!r}: expected WxH, e.g. 640x360, or plan"
+            )
+    if not (16 <= w <= 4096 and 16 <= h <= 4096) or not 0.5 <= a.fps <= 120:
+        p.error("--frame-size or --fps out of range")
     if a.days_after_planting is not None and not 0 <= a.days_after_planting <= 200:
         p.error("--days-after-planting must be within 0..200")
     if a.renderer == "raster":

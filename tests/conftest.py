@@ -160,6 +160,7 @@ def orbit_processed(orbit_survey, tmp_path_factory):
             str(orbit_survey["video"]),
             "--flight-log",
             str(orbit_survey["flight_log"]),
+            "--allow-unresolved",  # 960x540: its stalks span 1.3 px (2 needed)
             "-o",
             str(out),
         ]

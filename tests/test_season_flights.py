@@ -52,6 +52,10 @@ def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
                 "--connect",
                 v.url,
                 "--process",
+                # 1280x720 over this plot: 2.5 cm stalks span 1.7 px, under the 2
+                # a map needs (survey plan says so); this test is the season's
+                # plumbing, its recall is what unresolved stalks give
+                "--allow-unresolved",
                 "--sd-card",
                 str(sd),
                 "-o",

@@ -101,7 +101,9 @@ def test_a_farm_of_clouds_and_a_video_with_a_bad_survey(
 ):
     jobs = _jobs(tmp_path, clouds, video=orbit_survey)
     farm = tmp_path / "farm"
-    rc = main(["batch", str(jobs), "-o", str(farm), "--workers", "2"])
+    rc = main(
+        ["batch", str(jobs), "-o", str(farm), "--workers", "2", "--allow-unresolved"]
+    )
     cap = capsys.readouterr()
     assert rc == EXIT_SOME_FAILED, cap.err
     assert "dask dashboard: http" in cap.err
@@ -143,7 +145,9 @@ def test_a_farm_of_clouds_and_a_video_with_a_bad_survey(
 
     # a second run does no work and changes no file
     before = _digests(farm)
-    rc = main(["batch", str(jobs), "-o", str(farm), "--workers", "2"])
+    rc = main(
+        ["batch", str(jobs), "-o", str(farm), "--workers", "2", "--allow-unresolved"]
+    )
     cap = capsys.readouterr()
     assert rc == EXIT_SOME_FAILED
     assert cap.err.count("done, unchanged") == 3, cap.err
@@ -170,7 +174,9 @@ def test_a_worker_killed_mid_survey_and_the_batch_completes(tmp_path, clouds, ca
 
     t = threading.Thread(target=killer)
     t.start()
-    rc = main(["batch", str(jobs), "-o", str(farm), "--workers", "2"])
+    rc = main(
+        ["batch", str(jobs), "-o", str(farm), "--workers", "2", "--allow-unresolved"]
+    )
     t.join()
     cap = capsys.readouterr()
     assert killed, "no survey was seen running"
@@ -188,6 +194,7 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_resumes(tmp_path, clouds):
     jobs = _jobs(tmp_path, clouds, bad=False)
     farm = tmp_path / "farm"
     cmd = [sys.executable, "-m", "mission", "batch", str(jobs), "-o", str(farm)]
+    cmd.append("--allow-unresolved")  # the 960x540 orbit: see conftest
     p = subprocess.Popen(
         [*cmd, "--workers", "1"],
         stdout=subprocess.PIPE,
@@ -270,7 +277,17 @@ def test_a_real_scheduler_and_two_dask_workers(tmp_path, clouds, capsys):
 
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
-        rc = main(["batch", str(jobs), "-o", str(farm), "--scheduler", address])
+        rc = main(
+            [
+                "batch",
+                str(jobs),
+                "-o",
+                str(farm),
+                "--scheduler",
+                address,
+                "--allow-unresolved",
+            ]
+        )
         cap = capsys.readouterr()
         assert rc == 0, cap.err
         rows = _farm(farm)
@@ -339,7 +356,17 @@ def test_a_csv_of_surveys_with_per_row_options(tmp_path, clouds, capsys):
         "in/a/plot.geojson,in/a/cloud.ply,2026-08-01,fastest\n"
     )
     farm = tmp_path / "farm"
-    rc = main(["batch", str(tmp_path / "jobs.csv"), "-o", str(farm), "--workers", "1"])
+    rc = main(
+        [
+            "batch",
+            str(tmp_path / "jobs.csv"),
+            "-o",
+            str(farm),
+            "--workers",
+            "1",
+            "--allow-unresolved",
+        ]
+    )
     capsys.readouterr()
     assert rc == EXIT_SOME_FAILED
     rows = {r["date"] or r["source"][-1]: r for r in _farm(farm)}
@@ -377,7 +404,17 @@ def test_several_dates_of_one_plot_end_with_its_season(tmp_path, capsys):
         lines.append(f"d{d}/plot.geojson,d{d}/cloud.ply,{day}")
     (tmp_path / "jobs.csv").write_text("\n".join(lines) + "\n")
     farm = tmp_path / "farm"
-    rc = main(["batch", str(tmp_path / "jobs.csv"), "-o", str(farm), "--workers", "2"])
+    rc = main(
+        [
+            "batch",
+            str(tmp_path / "jobs.csv"),
+            "-o",
+            str(farm),
+            "--workers",
+            "2",
+            "--allow-unresolved",
+        ]
+    )
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     rows = _farm(farm)

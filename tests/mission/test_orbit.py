@@ -164,3 +164,37 @@ def test_plan_file_loads_in_mavsdk_importer(tmp_path, sitl_vehicle):
             ]
 
     asyncio.run(asyncio.wait_for(go(), 60))
+
+
+STAND_COUNT = EXAMPLE.with_name("stand_count_plot.geojson")
+
+
+def test_plan_says_when_the_camera_cannot_resolve_the_stalks():
+    """The stalk's width in pixels at the centre's distance, from the camera and
+    the orbit: the same plot at 1280 px wide is under 2 px (a note that says what
+    to film at), at the width the note names it is not."""
+    plot = read_plot(STAND_COUNT)
+    cam = CAMERAS["sitl"]
+    st = OrbitSettings(crop_height_m=plot.crop_height_m)
+    plan = plan_orbit(plot, cam, vehicle("sitl"), st)
+    expect = plot.stalk_diameter_m / plan.gsd_centre_m
+    assert plan.stalk_px == pytest.approx(expect)
+    assert plan.stalk_px < 2.0
+    note = next(n for n in plan.notes if "cannot resolve the stalks" in n)
+    need = int(note.split("film at ")[1].split(" px")[0])
+    assert need > cam.width_px
+    wide = replace(cam, width_px=need, height_px=round(need * 9 / 16))
+    plan2 = plan_orbit(plot, wide, vehicle("sitl"), st)
+    assert plan2.stalk_px >= 2.0 and plan2.radius_m == pytest.approx(plan.radius_m)
+    assert not any("cannot resolve" in n for n in plan2.notes)
+    lines = dict(describe(plan2))
+    assert "px across at the centre" in lines["stalks"]
+
+
+def test_the_simulator_films_at_the_size_the_plan_needs():
+    from sitl.__main__ import planned_frame_size
+
+    (w, h), why = planned_frame_size(read_plot(STAND_COUNT))
+    assert (w, h) == (1920, 1080) and "px across" in why
+    (w2, _), _ = planned_frame_size(read_plot(EXAMPLE))  # taller crop, farther orbit
+    assert w2 > w

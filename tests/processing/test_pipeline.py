@@ -43,6 +43,7 @@ def _process_survey(survey, out: Path, *extra: str) -> int:
             str(survey["video"]),
             "--flight-log",
             str(survey["flight_log"]),
+            "--allow-unresolved",  # the 960x540 orbit: see conftest
             *extra,
             "-o",
             str(out),
@@ -168,6 +169,7 @@ def test_killed_during_a_stage_resumes_to_the_same_map(processed, survey, tmp_pa
         str(survey["video"]),
         "--flight-log",
         str(survey["flight_log"]),
+        "--allow-unresolved",
         "-o",
         str(run),
     ]
@@ -255,7 +257,18 @@ def _cut(src: Path, dst: Path, fraction: float) -> None:
 
 def _process(tmp_path, video, log, extra=()):
     out = tmp_path / "out"
-    rc = main(["process", str(video), "--flight-log", str(log), *extra, "-o", str(out)])
+    rc = main(
+        [
+            "process",
+            str(video),
+            "--flight-log",
+            str(log),
+            "--allow-unresolved",
+            *extra,
+            "-o",
+            str(out),
+        ]
+    )
     return rc, out
 
 
@@ -328,7 +341,49 @@ def test_a_reconstruction_that_fails(survey, tmp_path, capsys):
         tmp_path, vid, survey["flight_log"], ["--plot", str(survey["plot"])]
     )
     err = capsys.readouterr().err
-    assert rc == 2 and ("registered" in err or "model" in err) and _no_map(out)
+    # the files were good; the survey cannot give a map: fly again (exit 3)
+    last = err.strip().splitlines()[-1]  # after the stages' progress lines
+    assert rc == 3 and last.startswith("survey: no map:") and _no_map(out)
+    assert "registered" in last or "model" in last
+
+
+def test_a_video_that_cannot_resolve_the_stalks_is_refused_first(
+    survey, tmp_path, capsys
+):
+    """960x540 from this orbit: a 2.5 cm stalk spans 1.3 px at the plot centre
+    (the stalk over the ground resolution at the logged distance). Refused in a
+    second or two with exit 3 and that reason, before any frame is extracted."""
+    import time
+
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    rc = main(
+        [
+            "process",
+            str(survey["video"]),
+            "--flight-log",
+            str(survey["flight_log"]),
+            "--plot",
+            str(survey["plot"]),
+            "-o",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 3 and len(err.splitlines()) == 1, err
+    assert "cannot resolve the stalks" in err and "1.3 px" in err and "960x540" in err
+    assert time.perf_counter() - t0 < 20 and _no_map(out)
+    assert not (out / "frames").exists()
+
+
+def test_a_map_from_unresolved_video_says_so(processed):
+    """Made anyway (--allow-unresolved), its self-check carries the warning."""
+    rc, out, _ = processed
+    data = json.loads((out / "summary.json").read_text())
+    assert data["survey"]["stalk_px"] == pytest.approx(1.3, abs=0.1)
+    assert any(
+        "does not resolve the stalks" in w for w in data["self_check"]["warnings"]
+    )
 
 
 def test_the_stages_chained_by_hand_give_the_same_map(processed, survey, tmp_path):
