@@ -204,6 +204,14 @@ def _vehicle_parser() -> argparse.ArgumentParser:
         help="fill this plot with a maize field and fly a camera over it",
     )
     c.add_argument(
+        "--family",
+        type=int,
+        metavar="SEED",
+        help="instead of --plot: the plot and day of this seed of the plot family "
+        "(sitl/plot_family.py: V2-V12, any rows, soil, residue, sun or cloud, wind); "
+        "the plot's GeoJSON goes to the SD card's truth/plot.geojson",
+    )
+    c.add_argument(
         "--sd-card",
         default="sdcard",
         metavar="DIR",
@@ -269,12 +277,31 @@ def planned_frame_size(plot) -> tuple[tuple[int, int], str]:
     return (w, h), why
 
 
+def _write_family_plot(plot, sd: Path) -> Path:
+    import json
+
+    from mission.plot import plot_geojson
+    from processing.atomic import write_text
+
+    return write_text(
+        sd / "truth" / "plot.geojson", json.dumps(plot_geojson(plot), indent=2) + "\n"
+    )
+
+
 def _camera(a, ap, p):
     """The camera component, its world and the truth on the SD card."""
     from mission.plot import PlotError, read_plot
     from sitl.camera_component import CameraComponent, CameraConfig
     from sitl.world import World, write_truth
 
+    day = None
+    if a.family is not None:
+        from sitl.plot_family import family_plot
+
+        plot, day = family_plot(a.family)
+        a.plot = str(_write_family_plot(plot, Path(a.sd_card)))
+        if not a.quiet:
+            print(f"plot: {plot.name} of the family, in {a.plot}", flush=True)
     try:
         plot = read_plot(a.plot)
     except PlotError as e:
@@ -302,7 +329,7 @@ def _camera(a, ap, p):
             check_available()
         except RendererUnavailable as e:
             p.error(str(e))
-    world = World(plot, a.seed, a.days_after_planting)
+    world = World(plot, a.seed, a.days_after_planting, day)
     sd = Path(a.sd_card)
     write_truth(world, sd)
     cfg = CameraConfig(
@@ -317,6 +344,7 @@ def _camera(a, ap, p):
         drift_ppm=a.camera_drift_ppm,
         days_after_planting=a.days_after_planting,
         renderer=a.renderer,
+        day=day,
     )
     return CameraComponent(ap, cfg, world.frame)
 
@@ -363,7 +391,9 @@ def _vehicle(argv: list[str]) -> int:
     except LinkError as e:
         print(f"sitl: error: {e}", file=sys.stderr)
         return 2
-    components = [_camera(a, ap, p)] if a.plot else []
+    if a.plot and a.family is not None:
+        p.error("--plot or --family, not both")
+    components = [_camera(a, ap, p)] if a.plot or a.family is not None else []
     sim = Simulator(
         ap,
         link,

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sitl.world import GRASS, LEAF, SOIL, STALK, WEED, World
+from sitl.world import GRASS, LEAF, RESIDUE, SOIL, STALK, WEED, World
 
 ALBEDO = {  # linear RGB
     SOIL: (0.40, 0.30, 0.21),
@@ -26,8 +26,31 @@ ALBEDO = {  # linear RGB
     STALK: (0.22, 0.50, 0.12),
     LEAF: (0.12, 0.40, 0.08),
     WEED: (0.30, 0.52, 0.16),
+    RESIDUE: (0.55, 0.47, 0.32),  # last season's straw, dry
 }
+
+
+def albedo_of(world: World) -> dict[int, tuple[float, float, float]]:
+    """The materials of this world: its soil as its day has it."""
+    return {**ALBEDO, SOIL: tuple(world.day.soil_rgb)}
+
+
+def look_of(world: World, shadows: bool = True, **changes) -> Look:
+    """The light of the world's day (sun or overcast), as a camera sees it."""
+    d = world.day
+    return Look(
+        sun_azimuth_deg=d.sun_azimuth_deg,
+        sun_elevation_deg=d.sun_elevation_deg,
+        shadows=shadows and not d.overcast,
+        overcast=d.overcast,
+        **changes,
+    )
+
+
 SKY = np.array([0.62, 0.74, 0.90])
+# Under cloud the diffuse sky replaces the sun: a surface facing up gets about 0.6
+# of a sunlit one's direct light, one facing sideways half that.
+OVERCAST_GAIN = 0.6
 
 
 @dataclass(frozen=True)
@@ -87,6 +110,7 @@ class Pose:
     pitch_deg: float
     roll_deg: float = 0.0
     yaw_rate_dps: float = 0.0  # for motion blur
+    time_s: float = 0.0  # the frame's instant (the wind's gusts; raster only)
 
 
 @dataclass(frozen=True)
@@ -99,6 +123,7 @@ class Look:
     noise_sd: float = 0.01  # exposure noise, of full scale
     exposure_s: float = 1 / 500
     gain_jitter: float = 0.03  # frame-to-frame exposure change
+    overcast: bool = False  # light from the whole sky, no sun, no cast shadows
 
 
 def _value_noise(x: np.ndarray, y: np.ndarray, cell: float, seed: int) -> np.ndarray:
@@ -218,7 +243,9 @@ def _raycast(
     n = normal[ok]
     facing = np.sign(np.sum(n * -dirs[ok], axis=1, keepdims=True))  # two-sided leaves
     lam = np.clip(np.sum(n * facing * sun, axis=1), 0, 1)
-    if look.shadows:
+    if look.overcast:  # the sky dome: what a surface facing up sees of it
+        lam = OVERCAST_GAIN * (0.5 + 0.5 * (n * facing)[:, 2])
+    elif look.shadows:
         sh_o = pts + n * facing * 0.003
         sh = scene.test_occlusions(
             o3d.core.Tensor(
@@ -228,10 +255,11 @@ def _raycast(
         lam = np.where(sh, 0.0, lam)
     base = np.zeros((ok.sum(), 3), np.float32)
     g_ok, p_ok = gid[ok], pid[ok]
+    albedo = albedo_of(world)
     for g in np.unique(g_ok):
         sel = g_ok == g
         mesh = world.mesh_of_geometry(int(g))
-        alb = np.array(ALBEDO[mesh.kind], np.float32)
+        alb = np.array(albedo[mesh.kind], np.float32)
         if mesh.kind in (SOIL, GRASS):
             b = _texture(mesh.kind, pts[sel], world)
         else:

@@ -46,6 +46,7 @@ class CameraConfig:
     drift_ppm: float = 50.0
     days_after_planting: float | None = None  # None: the plot's crop as drawn
     renderer: str = "raster"  # sitl.camera.RENDERERS
+    day: object = None  # sitl.plot_family.FieldDay; None: the plot's usual day
 
 
 class CameraComponent:
@@ -66,6 +67,7 @@ class CameraComponent:
             cfg.shadows,
             cfg.days_after_planting,
             cfg.renderer,
+            cfg.day,
         )
         self.pitch_deg, self.yaw_deg = -45.0, 0.0  # gimbal, absolute (earth frame)
         self.commanded_pitch_deg = -45.0

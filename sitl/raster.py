@@ -21,7 +21,15 @@ import math
 
 import numpy as np
 
-from sitl.camera import ALBEDO, SKY, Intrinsics, Look, Pose, camera_rotation
+from sitl.camera import (
+    OVERCAST_GAIN,
+    SKY,
+    Intrinsics,
+    Look,
+    Pose,
+    albedo_of,
+    camera_rotation,
+)
 from sitl.world import GRASS, SOIL, World
 
 NEAR_M, FAR_M = 0.1, 600.0  # the grass plane reaches 150 m; depth is 24-bit
@@ -30,21 +38,37 @@ NEAR_M, FAR_M = 0.1, 600.0  # the grass plane reaches 150 m; depth is 24-bit
 # stalk's shadow keeps its width.
 SHADOW_TEXELS = 4096
 
-_SCENE_VS = """
+# The wind: a plant's points sway along the gust, as far as they stand above its
+# base (the stem base, the truth, stays put), each plant in its own phase.
+_SWAY = """
+uniform vec2 gust;       // ENU metres a point 1 m above its base moves
+uniform float gust_t;    // the frame's instant, seconds
+vec3 swayed(vec3 p, float sway_m, float phase) {
+    // a maize plant's own sway is about half a second to a second a cycle
+    return p + vec3(gust * sway_m * sin(phase + 6.283185307 * 0.8 * gust_t), 0.0);
+}
+"""
+
+_SCENE_VS = (
+    _SWAY
+    + """
 uniform mat4 view_proj;
 in vec3 in_pos;
 in float in_tint;
 in float in_kind;
+in float in_sway;
+in float in_phase;
 out vec3 v_pos;
 out float v_tint;
 flat out int v_kind;
 void main() {
-    v_pos = in_pos;
+    v_pos = swayed(in_pos, in_sway, in_phase);
     v_tint = in_tint;
     v_kind = int(in_kind + 0.5);
-    gl_Position = view_proj * vec4(in_pos, 1.0);
+    gl_Position = view_proj * vec4(v_pos, 1.0);
 }
 """
+)
 
 # The value noise of sitl.camera._texture, hashed on integer cells with an integer
 # hash (GLSL's sin() loses the precision a float hash needs at these magnitudes).
@@ -123,13 +147,14 @@ _SHADE_FS = (
     _NOISE
     + _EXPOSE
     + f"""
+#define OVERCAST_GAIN {OVERCAST_GAIN}
 uniform sampler2D g_buffer;
 uniform sampler2D g_depth;
 uniform mat3 cam_to_enu;
 uniform vec3 eye;
 uniform vec4 pinhole;  // fx, fy, cx, cy of the image drawn
 uniform vec3 sun;
-uniform vec3 albedo[5];
+uniform vec3 albedo[6];
 uniform vec3 sky;
 uniform vec2 across_rows;   // ENU unit vector across the rows
 uniform float row_spacing;
@@ -155,6 +180,9 @@ void main() {{
     vec3 n = from_octahedral(g.xy);
     int kind = int(g.z * 8.0);
     float lam = clamp(dot(n, sun), 0.0, 1.0);
+#ifdef OVERCAST
+    lam = OVERCAST_GAIN * (0.5 + 0.5 * n.z);  // the sky dome (sitl.camera)
+#endif
 #ifdef SHADOWS
     vec4 s = sun_proj * vec4(p + n * 0.003, 1.0);
     vec3 c = s.xyz / s.w * 0.5 + 0.5;
@@ -181,11 +209,16 @@ void main() {{
 """
 )
 
-_DEPTH_VS = """
+_DEPTH_VS = (
+    _SWAY
+    + """
 uniform mat4 view_proj;
 in vec3 in_pos;
-void main() { gl_Position = view_proj * vec4(in_pos, 1.0); }
+in float in_sway;
+in float in_phase;
+void main() { gl_Position = view_proj * vec4(swayed(in_pos, in_sway, in_phase), 1.0); }
 """
+)
 
 _QUAD_VS = """
 in vec2 in_xy;
@@ -290,7 +323,7 @@ class Raster:
             self.ctx = moderngl.create_standalone_context()
         ctx = self.ctx
         self.world = world
-        pos, tint, kind, idx, casters, k = [], [], [], [], [], 0
+        pos, tint, kind, sway, phase, idx, casters, k = [], [], [], [], [], [], [], 0
         for m in world.meshes:
             if not len(m.triangles):
                 continue
@@ -300,13 +333,19 @@ class Raster:
             pos.append(v)
             tint.append(t)
             kind.append(np.full(len(v), m.kind, np.float32))
+            zero = np.zeros(len(v), np.float32)
+            sway.append(zero if m.sway_m is None else m.sway_m)
+            phase.append(zero if m.phase is None else m.phase)
             idx.append(m.triangles.astype(np.uint32) + k)
             if m.kind != GRASS:  # the grass plane only receives shadows
                 casters.append(v)
             k += len(v)
         verts = np.column_stack(
-            [np.vstack(pos), np.concatenate(tint), np.concatenate(kind)]
+            [np.vstack(pos), *(np.concatenate(c) for c in (tint, kind, sway, phase))]
         ).astype(np.float32)
+        d = world.day
+        a = np.random.default_rng(world.seed + 3).uniform(0, 2 * np.pi)  # the wind's
+        self._gust = (float(d.wind_m * np.cos(a)), float(d.wind_m * np.sin(a)))
         self.n_triangles = sum(len(i) for i in idx)
         self._vbo = ctx.buffer(verts.tobytes())
         self._ibo = ctx.buffer(np.vstack(idx).astype(np.uint32).tobytes())
@@ -317,7 +356,11 @@ class Raster:
         )
         self._depth = (
             depth,
-            ctx.vertex_array(depth, [(self._vbo, "3f 8x", "in_pos")], self._ibo),
+            ctx.vertex_array(
+                depth,
+                [(self._vbo, "3f 8x 1f 1f", "in_pos", "in_sway", "in_phase")],
+                self._ibo,
+            ),
         )
         self._quad = ctx.buffer(np.array([-1, -1, 3, -1, -1, 3], np.float32).tobytes())
         self._programs: dict = {}
@@ -340,24 +383,38 @@ class Raster:
             "gbuffer",
             _SCENE_VS,
             _GBUFFER_FS,
-            [(self._vbo, "3f 1f 1f", "in_pos", "in_tint", "in_kind")],
+            [
+                (
+                    self._vbo,
+                    "3f 1f 1f 1f 1f",
+                    "in_pos",
+                    "in_tint",
+                    "in_kind",
+                    "in_sway",
+                    "in_phase",
+                )
+            ],
             self._ibo,
         )
         return prog, vao
 
-    def _shade(self, shadows: bool, fused: bool, noise: bool):
+    def _shade(self, shadows: bool, fused: bool, noise: bool, overcast: bool):
+        shadows = shadows and not overcast
         prog, vao, new = self._program(
-            ("shade", shadows, fused, noise),
+            ("shade", shadows, fused, noise, overcast),
             _QUAD_VS,
             _SHADE_FS,
             [(self._quad, "2f", "in_xy")],
             SHADOWS=shadows,
+            OVERCAST=overcast,
             FUSED=fused,
             NOISE=noise,
         )
         if new:
             prog["albedo"].write(
-                np.array([ALBEDO[i] for i in range(5)], np.float32).tobytes()
+                np.array(
+                    [albedo_of(self.world)[i] for i in range(6)], np.float32
+                ).tobytes()
             )
             prog["sky"].value = tuple(float(c) for c in SKY)
             u = self.world.to_enu(np.array([[0.0, 1.0, 0.0]]))[0, :2]
@@ -382,9 +439,12 @@ class Raster:
             prog["linear_img"].value = 0
         return prog, vao
 
-    def _sun_map(self, look: Look):
-        """The sun's depth map of the field (one per sun direction)."""
+    def _sun_map(self, look: Look, time_s: float):
+        """The sun's depth map of the field (one per sun direction, and per frame
+        where the wind moves the plants)."""
         key = (look.sun_azimuth_deg, look.sun_elevation_deg)
+        if any(self._gust):
+            key += (time_s,)
         if self._sun_key == key:
             return
         ctx, sun = self.ctx, sun_vector(look)
@@ -394,7 +454,8 @@ class Raster:
         R = np.column_stack([x, np.cross(-sun, x), -sun])  # looking along the light
         centre = self._casters.mean(axis=0)
         local = (self._casters - centre) @ R
-        lo, hi = local.min(axis=0) - 0.05, local.max(axis=0) + 0.05
+        pad = 0.05 + 3.0 * math.hypot(*self._gust)  # a 3 m plant's sway, and some
+        lo, hi = local.min(axis=0) - pad, local.max(axis=0) + pad
         ortho = np.diag([*(2 / (hi - lo)), 1.0])
         ortho[:3, 3] = -(hi + lo) / (hi - lo)
         self._sun_proj = ortho @ _view(R, centre)
@@ -409,6 +470,7 @@ class Raster:
         ctx.polygon_offset = (2.0, 4.0)  # slope-scaled bias against shadow acne
         prog, vao = self._depth
         prog["view_proj"].write(_gl(self._sun_proj))
+        self._wind(prog, time_s)
         vao.render()
         ctx.polygon_offset = (0.0, 0.0)
         self._sun_key = key
@@ -459,8 +521,9 @@ class Raster:
         gain = 1 + rng.normal(0, look.gain_jitter)
         frame_seed = int(rng.integers(0, 2**32))
         noise = look.noise_sd > 0
-        if look.shadows:
-            self._sun_map(look)
+        shadows = look.shadows and not look.overcast  # no sun, no cast shadows
+        if shadows:
+            self._sun_map(look, pose.time_s)
         # the streak a turning camera smears during the exposure (as sitl.camera)
         taps = int(
             round(abs(math.radians(pose.yaw_rate_dps)) * look.exposure_s * intr.fx)
@@ -476,18 +539,20 @@ class Raster:
         ctx.enable(ctx.DEPTH_TEST)
         prog, vao = self._gbuffer()
         prog["view_proj"].write(_gl(_projection(*pin, lw, lh) @ _view(R, eye)))
+        self._wind(prog, pose.time_s)
         prog["eye"].value = tuple(float(c) for c in eye)
         vao.render()
         ctx.disable(ctx.DEPTH_TEST)
         (t["out"] if fused else t["lin_fbo"]).use()
-        prog, vao = self._shade(look.shadows, fused, noise)
+        prog, vao = self._shade(shadows, fused, noise, look.overcast)
         prog["cam_to_enu"].write(_gl(R))
         prog["eye"].value = tuple(float(c) for c in eye)
         prog["pinhole"].value = pin
-        prog["sun"].value = tuple(float(c) for c in sun_vector(look))
+        if "sun" in prog:  # not under cloud
+            prog["sun"].value = tuple(float(c) for c in sun_vector(look))
         t["g"].use(0)
         t["depth"].use(1)
-        if look.shadows:
+        if shadows:
             prog["sun_proj"].write(_gl(self._sun_proj))
             self._sun_tex.use(2)
         self._expose(prog, gain, look.noise_sd, frame_seed)
@@ -505,7 +570,14 @@ class Raster:
                 prog["k1"].value = float(intr.k1)
             vao.render()
         data = t["out"].read(components=3, alignment=1)
-        return np.frombuffer(data, np.uint8).reshape(intr.height_px, intr.width_px, 3)
+        frame = np.frombuffer(
+            bytearray(data), np.uint8
+        )  # writable, as the ray caster's
+        return frame.reshape(intr.height_px, intr.width_px, 3)
+
+    def _wind(self, prog, time_s: float) -> None:
+        prog["gust"].value = self._gust
+        prog["gust_t"].value = float(time_s)
 
     @staticmethod
     def _expose(prog, gain: float, noise_sd: float, frame_seed: int) -> None:

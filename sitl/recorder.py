@@ -40,18 +40,19 @@ def _worker(
     shadows: bool,
     days_after_planting: float | None,
     renderer: str,
+    day,
     jobs: mp.Queue,
     done: mp.Queue,
 ) -> None:
     import cv2
 
     from mission.plot import read_plot
-    from sitl.camera import Intrinsics, Look, Pose, render
+    from sitl.camera import Intrinsics, Pose, look_of, render
     from sitl.world import World
 
-    world = World(read_plot(plot_path), seed, days_after_planting)
+    world = World(read_plot(plot_path), seed, days_after_planting, day)
     intr = Intrinsics(width, height, k1=k1)
-    look = Look(shadows=shadows)
+    look = look_of(world, shadows)
     rng = np.random.default_rng(seed + 55)
     writer, tmp, final, poses, count = None, None, None, None, 0
     while True:
@@ -73,6 +74,7 @@ def _worker(
                 job.pitch_deg,
                 job.roll_deg,
                 job.yaw_rate_dps,
+                job.vehicle_time_s,
             )
             writer.write(render(world, intr, pose, look, rng, renderer))
             poses.append(job)
@@ -139,6 +141,7 @@ class Recorder:
         shadows: bool = True,
         days_after_planting: float | None = None,
         renderer: str = "raster",
+        day=None,
     ):
         ctx = mp.get_context("spawn")
         self._jobs, self._done = ctx.Queue(), ctx.Queue()
@@ -153,6 +156,7 @@ class Recorder:
                 shadows,
                 days_after_planting,
                 renderer,
+                day,
                 self._jobs,
                 self._done,
             ),

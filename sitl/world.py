@@ -18,14 +18,18 @@ import numpy as np
 from mission.orbit import LocalFrame
 from mission.plot import Plot
 from sitl.field import Field, FieldSpec, Plant, make_field
+from sitl.plot_family import FieldDay
 
-SOIL, GRASS, STALK, LEAF, WEED = 0, 1, 2, 3, 4
-KINDS = ("soil", "grass", "stalk", "leaf", "weed")
+SOIL, GRASS, STALK, LEAF, WEED, RESIDUE = 0, 1, 2, 3, 4, 5
+KINDS = ("soil", "grass", "stalk", "leaf", "weed", "residue")
 PLANT_KINDS = (STALK, LEAF)
 
 
-def field_for_plot(plot: Plot, seed: int = 0) -> tuple[Field, float]:
+def field_for_plot(
+    plot: Plot, seed: int = 0, day: FieldDay | None = None
+) -> tuple[Field, float]:
     """The field inside the plot, and the rows' azimuth (degrees from north)."""
+    scene = day or FieldDay()
     lat0, lon0 = plot.centre_lat_lon_deg
     frame = LocalFrame(lat0, lon0)
     ring = np.array(
@@ -51,11 +55,11 @@ def field_for_plot(plot: Plot, seed: int = 0) -> tuple[Field, float]:
         plants_per_row=max(2, int((length - 0.4) / plot.seed_spacing_m)),
         height_m=(0.75 * h, h),
         stalk_diameter_m=(0.6 * d, d),
-        miss_rate=0.06,
-        double_rate=0.04,
+        miss_rate=scene.miss_rate,
+        double_rate=scene.double_rate,
         spacing_sd_m=(0.15 * plot.seed_spacing_m,),
         lean_deg_max=6.0,
-        weeds_per_m2=0.6,
+        weeds_per_m2=scene.weeds_per_m2,
         ridge_amplitude_m=0.02,
         slope_deg=0.8,
         margin_m=0.3,
@@ -155,6 +159,32 @@ def _soil(fld: Field):
     return verts, _strip_faces(len(xs), len(ys), closed=False)
 
 
+def _residue(fld: Field, cover: float, rng):
+    """Last season's crop on the soil: flat straws 1-2.5 cm wide and 8-30 cm long,
+    lying any way, enough of them to cover ``cover`` of the soil."""
+    if cover <= 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
+    x0, x1, y0, y1 = fld.extent_m
+    w = rng.uniform(0.01, 0.025, 100_000)
+    ln = rng.uniform(0.08, 0.30, 100_000)
+    n = int(np.searchsorted(np.cumsum(w * ln), cover * (x1 - x0) * (y1 - y0)))
+    w, ln = w[: n + 1], ln[: n + 1]
+    cx, cy = rng.uniform(x0, x1, len(w)), rng.uniform(y0, y1, len(w))
+    th = rng.uniform(0, np.pi, len(w))
+    d = np.stack([np.cos(th), np.sin(th)], axis=1)
+    e = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    c = np.stack([cx, cy], axis=1)
+    corners = [
+        c + s * ln[:, None] / 2 * d + t * w[:, None] / 2 * e
+        for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    ]
+    xy = np.stack(corners, axis=1).reshape(-1, 2)
+    z = fld.ground.height(xy[:, 0], xy[:, 1]) + 0.003  # lying on the clods
+    k = 4 * np.arange(len(w))[:, None]
+    faces = np.concatenate([k + [0, 1, 2], k + [0, 2, 3]]).astype(np.int32)
+    return np.column_stack([xy, z]), faces
+
+
 def _weeds(fld: Field):
     verts, faces = [], []
     for w in fld.weeds:
@@ -177,16 +207,25 @@ class Mesh:
     triangles: np.ndarray  # (M, 3) int32
     kind: int
     tint: np.ndarray  # (M,) per-triangle brightness (plants vary)
+    # per vertex: metres above its plant's base (how far the wind moves it, in
+    # units of the scene's sway) and the plant's phase in a gust; 0 off the plants
+    sway_m: np.ndarray | None = None
+    phase: np.ndarray | None = None
 
 
 class World:
     """The field's meshes in ENU metres about the plot centre, and the ray caster."""
 
     def __init__(
-        self, plot: Plot, seed: int = 0, days_after_planting: float | None = None
+        self,
+        plot: Plot,
+        seed: int = 0,
+        days_after_planting: float | None = None,
+        day: FieldDay | None = None,
     ):
         self.plot, self.seed = plot, seed
-        self.field, self.azimuth_deg = field_for_plot(plot, seed)
+        self.day = day or FieldDay()
+        self.field, self.azimuth_deg = field_for_plot(plot, seed, self.day)
         if days_after_planting is not None:  # the same plot on that day
             from sitl.season import grow, season_spec
 
@@ -207,10 +246,22 @@ class World:
         out = []
         stalks = [_stalk(p) for p in fld.plants]
         leaves = [_leaves(p, fld, rng) for p in fld.plants]
+        phases = rng.uniform(0, 2 * np.pi, len(fld.plants))
         for parts, kind in ((stalks, STALK), (leaves, LEAF)):
-            out.append(self._merge(parts, kind, rng))
+            m = self._merge(parts, kind, rng)
+            m.sway_m = np.concatenate(
+                [v[:, 2] - p.base_xyz_m[2] for (v, _), p in zip(parts, fld.plants)]
+            ).astype(np.float32)
+            m.phase = np.concatenate(
+                [np.full(len(v), ph) for (v, _), ph in zip(parts, phases)]
+            ).astype(np.float32)
+            out.append(m)
         out.append(self._merge([_soil(fld)], SOIL, rng, vary=0.0))
         out.append(self._merge([_weeds(fld)], WEED, rng))
+        res = _residue(
+            fld, self.day.residue_cover, np.random.default_rng(self.seed + 7)
+        )
+        out.append(self._merge([res], RESIDUE, rng))
         sx, sy = fld.ground.slope_xy
         g = 150.0
         corners = np.array([[-g, -g], [g, -g], [g, g], [-g, g]], float)
