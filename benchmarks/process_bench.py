@@ -124,7 +124,10 @@ def main() -> None:
     print(f"{'stage':<14}{'ours s':>10}")
     for k, v in s["this_run_s"].items():
         print(f"{k:<14}{v:>10.1f}")
-    print(f"{'total':<14}{total:>10.1f}   ({total / 60:.1f} min; target 10 min)")
+    print(
+        f"{'total':<14}{total:>10.1f}   ({total / 60:.1f} min; target 5 min at 1080p)"
+    )
+    print("reconstruct: " + ", ".join(f"{k} {v:.1f} s" for k, v in ours_sparse.items()))
     print(
         f"registered: {s['registered']} of {s['key_frames']}; "
         f"dense points {s['dense_points']:,}; plants {data['plants']}"

@@ -24,7 +24,7 @@ from pyproj import Geod, Transformer
 
 from mission.camera import CameraModel, VehicleModel
 from mission.plot import Plot
-from processing.survey_params import STALK_PX_MIN  # the processing's own floor
+from processing.resolution import STALK_PX_MIN  # the processing's own floor
 
 WASH_HALF_ANGLE_DEG = 15.0
 WASH_BASE_M = 3.0

@@ -180,3 +180,10 @@ def plot_geojson(plot: Plot) -> dict:
             "coordinates": [[list(c) for c in plot.boundary_lon_lat_deg]],
         },
     }
+
+
+def write_plot(plot: Plot, path) -> Path:
+    """The plot as a GeoJSON Feature file, written atomically."""
+    from processing.atomic import write_text
+
+    return write_text(path, json.dumps(plot_geojson(plot), indent=2) + "\n")

@@ -28,7 +28,8 @@ from processing.dense import DenseError
 from processing.errors import LocateError, NoMapError
 from processing.manifest import Manifest
 from processing.reconstruct import ReconstructionError
-from processing.survey_params import STALK_PX_MIN, Lens, PlotInfo, ProcessSettings
+from processing.resolution import STALK_PX_MIN, resolution_warnings, stalk_pixels
+from processing.survey_params import Lens, PlotInfo, ProcessSettings
 from processing.video import probe
 
 log = logging.getLogger("processing")
@@ -94,7 +95,7 @@ def process(
     origin = stages.enu_origin(track, plot)
     intr = lens.intrinsics(info.width_px, info.height_px)
     s = settings or ProcessSettings()
-    stalk_px = stages.stalk_pixels(track, plot, intr.fx)
+    stalk_px = stalk_pixels(track, plot, intr.fx)
     unresolved = stalk_px is not None and stalk_px < STALK_PX_MIN
     resolution = (
         f"a {100 * plot.stalk_diameter_m:.1f} cm stalk spans {stalk_px:.1f} px at "
@@ -116,15 +117,6 @@ def process(
     except (ReconstructionError, DenseError, LocateError) as e:
         why = f" ({resolution})" if unresolved else ""
         raise NoMapError(f"{video}: no map: {e}{why}") from e
-
-
-def _resolution_warnings(stalk_px: float | None) -> list[str]:
-    if stalk_px is None or stalk_px >= STALK_PX_MIN:
-        return []
-    return [
-        f"the video does not resolve the stalks ({stalk_px:.1f} px across, "
-        f"{STALK_PX_MIN:g} needed): stem positions and the stand count are unreliable"
-    ]
 
 
 def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> dict:
@@ -226,7 +218,7 @@ def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> di
         } | {"locate": data["timings_s"].get("total", 0.0)}
         if stalk_px is not None:
             survey["stalk_px"] = round(stalk_px, 2)
-        stages.add_survey(summary, survey, _resolution_warnings(stalk_px))
+        stages.add_survey(summary, survey, resolution_warnings(stalk_px))
         return {"written": written}
 
     loc = st.run(

@@ -28,7 +28,7 @@ from processing import frames as frames_mod
 from processing.atomic import write_text
 from processing.cloud import GeoReference, PointCloud
 from processing.dense import Crop, DenseSettings, densify
-from processing.errors import FlightLogError, ProcessingError, VideoError
+from processing.errors import ProcessingError, VideoError
 from processing.flight_log import FlightTrack, read_dji_srt, read_flight_log
 from processing.georef import wgs84_to_enu
 from processing.reconstruct import Intrinsics, georegister, reconstruct
@@ -68,26 +68,6 @@ def enu_origin(track: FlightTrack, plot: PlotInfo) -> tuple[float, float, float]
     ok = np.isfinite(amsl) & np.isfinite(rel)
     ground = float(np.median((amsl - rel)[ok][:50])) if ok.any() else 0.0
     return (*plot.centre_lat_lon_deg, ground)
-
-
-def stalk_pixels(track: FlightTrack, plot: PlotInfo, fx_px: float) -> float | None:
-    """How many pixels the plot's stalk spans while filming: its diameter over the
-    ground resolution at the camera's median distance from the plot centre (at
-    half the crop's height, where the orbit aims). None without a usable track."""
-    origin = enu_origin(track, plot)
-    try:
-        t0, t1 = track.video_windows()[0]
-    except FlightLogError:  # a log without recording events: all of it
-        t0, t1 = -np.inf, np.inf
-    sel = (track.time_s >= t0) & (track.time_s <= t1)
-    v = {k: track.values[k][sel] for k in ("lat", "lon", "alt_rel")}
-    ok = np.isfinite(v["lat"]) & np.isfinite(v["lon"]) & np.isfinite(v["alt_rel"])
-    if ok.sum() < 2:
-        return None
-    en = _enu(v["lat"][ok], v["lon"][ok], np.full(ok.sum(), origin[2]), origin)[:, :2]
-    up = v["alt_rel"][ok] - plot.crop_height_m / 2
-    dist = float(np.median(np.sqrt((en**2).sum(axis=1) + up**2)))
-    return plot.stalk_diameter_m * fx_px / max(dist, 0.1)
 
 
 def plot_polygon_en_m(plot: PlotInfo, origin) -> np.ndarray:

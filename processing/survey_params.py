@@ -10,12 +10,6 @@ import numpy as np
 from processing.dense import DenseSettings
 from processing.reconstruct import Intrinsics
 
-# Pixels a stalk must span to be found. Below two samples across, the stalk
-# aliases into its background (Nyquist): SIFT and stereo lose it, and the stem
-# finder's cylinders are not there to vote for. Measured at the plot centre's
-# distance: every plant is seen from about half the orbit at least that close.
-STALK_PX_MIN = 2.0
-
 
 @dataclass(frozen=True)
 class Lens:

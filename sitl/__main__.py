@@ -207,9 +207,8 @@ def _vehicle_parser() -> argparse.ArgumentParser:
         "--family",
         type=int,
         metavar="SEED",
-        help="instead of --plot: the plot and day of this seed of the plot family "
-        "(sitl/plot_family.py: V2-V12, any rows, soil, residue, sun or cloud, wind); "
-        "the plot's GeoJSON goes to the SD card's truth/plot.geojson",
+        help="instead of --plot: the plot and day of this seed of sitl/plot_family.py "
+        "(its GeoJSON goes to the SD card's truth/plot.geojson)",
     )
     c.add_argument(
         "--sd-card",
@@ -252,45 +251,9 @@ def _vehicle_parser() -> argparse.ArgumentParser:
     return p
 
 
-def planned_frame_size(plot) -> tuple[tuple[int, int], str]:
-    """The video mode the survey of this plot needs from the simulator's camera:
-    the smallest in which the planned orbit resolves the plot's stalks; and a line
-    saying so."""
-    from mission.camera import CAMERAS, VEHICLES, video_size_for
-    from mission.orbit import OrbitSettings, PlanError, plan_orbit, width_for_stalks
-
-    cam = CAMERAS["sitl"]
-    st = OrbitSettings()
-    if plot.crop_height_m is not None:  # as `survey plan` aims
-        st = OrbitSettings(crop_height_m=plot.crop_height_m)
-    try:
-        plan = plan_orbit(plot, cam, VEHICLES["sitl"], st)
-    except PlanError as e:
-        return (cam.width_px, cam.height_px), f"the plan's own size (no orbit: {e})"
-    (w, h), ok = video_size_for(width_for_stalks(cam.width_px, plan.stalk_px))
-    px = plan.stalk_px * w / cam.width_px
-    why = (
-        f"{100 * plot.stalk_diameter_m:.1f} cm stalks {px:.1f} px across at the centre"
-    )
-    if not ok:
-        why += " (the largest mode, still under 2 px: the stems will not be found)"
-    return (w, h), why
-
-
-def _write_family_plot(plot, sd: Path) -> Path:
-    import json
-
-    from mission.plot import plot_geojson
-    from processing.atomic import write_text
-
-    return write_text(
-        sd / "truth" / "plot.geojson", json.dumps(plot_geojson(plot), indent=2) + "\n"
-    )
-
-
 def _camera(a, ap, p):
     """The camera component, its world and the truth on the SD card."""
-    from mission.plot import PlotError, read_plot
+    from mission.plot import PlotError, read_plot, write_plot
     from sitl.camera_component import CameraComponent, CameraConfig
     from sitl.world import World, write_truth
 
@@ -299,7 +262,7 @@ def _camera(a, ap, p):
         from sitl.plot_family import family_plot
 
         plot, day = family_plot(a.family)
-        a.plot = str(_write_family_plot(plot, Path(a.sd_card)))
+        a.plot = str(write_plot(plot, Path(a.sd_card) / "truth" / "plot.geojson"))
         if not a.quiet:
             print(f"plot: {plot.name} of the family, in {a.plot}", flush=True)
     try:
@@ -307,6 +270,8 @@ def _camera(a, ap, p):
     except PlotError as e:
         p.error(str(e))
     if a.frame_size == "plan":
+        from sitl.camera_component import planned_frame_size
+
         (w, h), why = planned_frame_size(plot)
         if not a.quiet:
             print(f"camera: {w}x{h}, the size the survey needs: {why}", flush=True)

@@ -329,3 +329,28 @@ class CameraComponent:
         if self.recording:
             self.stop()
         self.recorder.shutdown()
+
+
+def planned_frame_size(plot) -> tuple[tuple[int, int], str]:
+    """The video mode the survey of this plot needs from the simulator's camera:
+    the smallest in which the planned orbit resolves the plot's stalks; and a line
+    saying so."""
+    from mission.camera import CAMERAS, VEHICLES, video_size_for
+    from mission.orbit import OrbitSettings, PlanError, plan_orbit, width_for_stalks
+
+    cam = CAMERAS["sitl"]
+    st = OrbitSettings()
+    if plot.crop_height_m is not None:  # as `survey plan` aims
+        st = OrbitSettings(crop_height_m=plot.crop_height_m)
+    try:
+        plan = plan_orbit(plot, cam, VEHICLES["sitl"], st)
+    except PlanError as e:
+        return (cam.width_px, cam.height_px), f"the plan's own size (no orbit: {e})"
+    (w, h), ok = video_size_for(width_for_stalks(cam.width_px, plan.stalk_px))
+    px = plan.stalk_px * w / cam.width_px
+    why = (
+        f"{100 * plot.stalk_diameter_m:.1f} cm stalks {px:.1f} px across at the centre"
+    )
+    if not ok:
+        why += " (the largest mode, still under 2 px: the stems will not be found)"
+    return (w, h), why

@@ -1,7 +1,9 @@
 """The simulated camera's fast renderer: the world's triangles rasterised by OpenGL
-on the CPU (Mesa's llvmpipe through a headless EGL context, with moderngl), with
-the same materials, textures, sun light, exposure model and lens as the ray caster
-in `sitl.camera`, and shadows from a shadow map instead of shadow rays.
+on the CPU (Mesa's llvmpipe through a headless EGL context, with moderngl).
+One room: its shaders are strings whose uniforms and passes mean something only
+beside the code that binds and runs them. It has the same materials, textures,
+sun light, exposure model and lens as the ray caster in `sitl.raycast`, and
+shadows from a shadow map instead of shadow rays.
 
 Why a rasteriser: ray casting a 1080p frame costs about 2 s on two cores, most of
 it the primary and shadow rays; llvmpipe's rasteriser draws the same 325 k
@@ -21,7 +23,7 @@ import math
 
 import numpy as np
 
-from sitl.camera import (
+from sitl.camera_model import (
     OVERCAST_GAIN,
     SKY,
     Intrinsics,
@@ -70,7 +72,7 @@ void main() {
 """
 )
 
-# The value noise of sitl.camera._texture, hashed on integer cells with an integer
+# The value noise of sitl.raycast._texture, hashed on integer cells with an integer
 # hash (GLSL's sin() loses the precision a float hash needs at these magnitudes).
 _NOISE = """
 float cell_hash(int ix, int iy, uint seed) {
@@ -181,7 +183,7 @@ void main() {{
     int kind = int(g.z * 8.0);
     float lam = clamp(dot(n, sun), 0.0, 1.0);
 #ifdef OVERCAST
-    lam = OVERCAST_GAIN * (0.5 + 0.5 * n.z);  // the sky dome (sitl.camera)
+    lam = OVERCAST_GAIN * (0.5 + 0.5 * n.z);  // the sky dome (sitl.raycast)
 #endif
 #ifdef SHADOWS
     vec4 s = sun_proj * vec4(p + n * 0.003, 1.0);
@@ -524,7 +526,7 @@ class Raster:
         shadows = look.shadows and not look.overcast  # no sun, no cast shadows
         if shadows:
             self._sun_map(look, pose.time_s)
-        # the streak a turning camera smears during the exposure (as sitl.camera)
+        # the streak a turning camera smears during the exposure (as sitl.raycast)
         taps = int(
             round(abs(math.radians(pose.yaw_rate_dps)) * look.exposure_s * intr.fx)
         )
@@ -592,7 +594,7 @@ class Raster:
 def check_available() -> None:
     """Raise `RendererUnavailable`, saying what to install, where no OpenGL
     context can be made here (a cheap probe before a worker depends on it)."""
-    from sitl.camera import RendererUnavailable
+    from sitl.camera_model import RendererUnavailable
 
     try:
         import moderngl

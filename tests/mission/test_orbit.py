@@ -192,7 +192,7 @@ def test_plan_says_when_the_camera_cannot_resolve_the_stalks():
 
 
 def test_the_simulator_films_at_the_size_the_plan_needs():
-    from sitl.__main__ import planned_frame_size
+    from sitl.camera_component import planned_frame_size
 
     (w, h), why = planned_frame_size(read_plot(STAND_COUNT))
     assert (w, h) == (1920, 1080) and "px across" in why
