@@ -1,7 +1,7 @@
 """A family of plots to fly and film, not one: every seed draws a plot and its day.
 
 The plot (`mission.plot.Plot`, as a farmer's GeoJSON gives it): growth stage V2 to
-V12 (5 cm to 1.5 m; the stalk grows from about 5 mm to 2.5 cm with it), rows 0.38 to
+V12 (5 cm to 1.5 m; the stalk thickens from 5 mm to 2.5 cm with it), rows 0.38 to
 1.0 m apart at any azimuth, seeds 0.10 to 0.30 m apart, 3x3 m to 20x20 m. The day
 (`FieldDay`): misses and doubles, weeds, the soil's colour and its crop residue, the sun
 high or low from any azimuth or an overcast sky, and the wind that moves the leaves a
@@ -51,25 +51,27 @@ class FieldDay:
     wind_m: float = 0.0  # sway of a 1 m leaf tip, metres (gusts between frames)
 
 
-def _v_stage_height(rng) -> tuple[str, float]:
-    """A leaf stage V2-V12 and the crop's height then (about 5 cm at V2, 1.5 m at
-    V12, growing geometrically between)."""
+def _v_stage(rng) -> tuple[int, float, float]:
+    """A leaf stage V2-V12, the crop's height then and its stalk's diameter. The
+    height rises slowly through the first leaves and then fast (5 cm at V2, about
+    0.4 m at V6, 1.5 m at V12); the stalk thickens by about 2.5 mm a leaf, from 5 mm
+    at V2 to 2.5 cm by V10 (agronomic growth-stage guides)."""
     v = int(rng.integers(2, 13))
-    return f"V{v}", float(0.05 * (1.5 / 0.05) ** ((v - 2) / 10))
+    height = 0.05 + (1.5 - 0.05) * ((v - 2) / 10) ** 1.5
+    stalk = float(np.clip(0.0025 * v, 0.005, 0.025) * rng.uniform(0.85, 1.1))
+    return v, float(height), stalk
 
 
 def family_plot(seed: int) -> tuple[Plot, FieldDay]:
     """The plot and the day of ``seed``."""
     rng = np.random.default_rng([seed, 4242])
-    stage, height = _v_stage_height(rng)
+    stage_v, height, stalk = _v_stage(rng)
     row = float(rng.uniform(0.38, 1.0))
     seed_sp = float(rng.uniform(0.10, 0.30))
     length = float(rng.uniform(3.0, 20.0))
     width = float(np.clip(rng.uniform(3.0, 20.0), 2.2 * row, None))
     rows = max(2, int(round(width / row)))
     width = rows * row
-    # the stalk: about 1.7 % of the height, from 5 mm seedlings to 2.5 cm at V12
-    stalk = float(np.clip(0.017 * height, 0.005, 0.025))
     stalk = min(stalk, 0.5 * seed_sp)
     az = float(rng.uniform(0.0, 180.0))
     # the plot 40 m plus its own size north of the launch point
@@ -86,7 +88,7 @@ def family_plot(seed: int) -> tuple[Plot, FieldDay]:
         lat, lon = c.to_geo(float(e), float(n))
         ring.append((round(lon, 9), round(lat, 9)))
     plot = Plot(
-        name=f"family-{seed}-{stage}",
+        name=f"family-{seed}-V{stage_v}",
         crop="maize",
         boundary_lon_lat_deg=tuple(ring),
         row_spacing_m=round(row, 3),

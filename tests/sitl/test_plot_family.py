@@ -46,7 +46,11 @@ def test_the_family_spans_the_ranges_it_promises():
     el = [d.sun_elevation_deg for d in days]
     assert min(el) < 25 and max(el) > 65
     for p, _ in draws:  # a stalk stays thinner than half the seed spacing
-        assert 0.005 <= p.stalk_diameter_m <= min(0.025, 0.5 * p.seed_spacing_m)
+        assert 0.004 <= p.stalk_diameter_m <= min(0.0275, 0.5 * p.seed_spacing_m)
+
+
+# a plot of the family whose soil is under crop residue
+RESIDUE_SEED = next(s for s in range(100) if family_plot(s)[1].residue_cover > 0.1)
 
 
 def _world(seed):
@@ -55,12 +59,12 @@ def _world(seed):
 
 
 def test_a_plot_of_the_family_is_filled_with_its_rows_and_day():
-    plot, w = _world(5)
+    plot, w = _world(RESIDUE_SEED)
     rows = {r["row"] for r in w.truth_rows()}
     assert len(rows) == plot.rows
     assert max(r["height_m"] for r in w.truth_rows()) <= plot.crop_height_m + 1e-9
     kinds = {m.kind for m in w.meshes if len(m.triangles)}
-    assert RESIDUE in kinds and w.day.residue_cover > 0  # seed 5 has residue
+    assert RESIDUE in kinds
     assert all(m.sway_m is not None for m in w.meshes if m.kind in PLANT_KINDS)
 
 
@@ -79,7 +83,7 @@ def _pose(plot):
 
 @pytest.mark.parametrize("renderer", ["raster", "raycast"])
 def test_overcast_casts_no_shadows_and_soil_takes_its_colour(renderer):
-    plot, w = _world(5)
+    plot, w = _world(RESIDUE_SEED)
     pose, intr = Pose((0.0, -3.0, 2.5), 0.0, -45.0), Intrinsics(320, 180)  # close
     quiet = {"noise_sd": 0.0, "gain_jitter": 0.0}
     sun = render(w, intr, pose, Look(**quiet), renderer=renderer).astype(float)
@@ -92,9 +96,9 @@ def test_overcast_casts_no_shadows_and_soil_takes_its_colour(renderer):
 
     assert spread(cloud) < 0.8 * spread(sun)
     # the same plot on another soil: the soil's pixels change colour, not the plants
-    _, day = family_plot(5)
+    _, day = family_plot(RESIDUE_SEED)
     other = next(s for s in SOILS if s != day.soil_rgb)
-    w2 = World(plot, 5, day=replace(day, soil_rgb=other))
+    w2 = World(plot, RESIDUE_SEED, day=replace(day, soil_rgb=other))
     img2 = render(w2, intr, pose, Look(**quiet), renderer=renderer).astype(float)
     assert np.abs(img2 - sun).mean() > 1.0
     assert w2.meshes[[m.kind for m in w2.meshes].index(SOIL)].kind == SOIL
