@@ -142,6 +142,7 @@ def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> di
             "loop": s.loop,
             "intrinsics": asdict(intr),
             "min_registered": s.min_registered,
+            "sfm_max_image_px": s.sfm_max_image_px,
         },
         lambda: stages.reconstruct_sfm(
             out / "frames",
@@ -152,6 +153,7 @@ def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> di
             s.loop,
             s.min_registered,
             st.progress,
+            s.sfm_max_image_px,
         ),
         [out / "sfm" / "model"],
     )

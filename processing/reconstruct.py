@@ -71,6 +71,7 @@ def _work(
     work_dir: str,
     overlap: int,
     loop: int,
+    max_image_px: int | None,
     out: mp.Queue,
 ) -> None:
     import os
@@ -95,6 +96,8 @@ def _work(
     ro.camera_params = f"{intr.fx},{intr.fy},{intr.cx},{intr.cy}"
     eo = pycolmap.FeatureExtractionOptions()
     eo.num_threads = 1
+    if max_image_px:
+        eo.max_image_size = int(max_image_px)
     pycolmap.extract_features(
         db,
         images_dir,
@@ -166,6 +169,7 @@ def reconstruct(
     min_fraction: float = 0.5,
     progress=None,
     timeout_s: float = 3600.0,
+    max_image_px: int | None = None,
 ) -> SparseModel:
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
@@ -177,7 +181,16 @@ def reconstruct(
     q = ctx.Queue()
     proc = ctx.Process(
         target=_work,
-        args=(str(images_dir), list(names), intr, str(work), overlap, loop, q),
+        args=(
+            str(images_dir),
+            list(names),
+            intr,
+            str(work),
+            overlap,
+            loop,
+            max_image_px,
+            q,
+        ),
         daemon=True,
     )
     proc.start()

@@ -152,8 +152,10 @@ def reconstruct_sfm(
     loop: int,
     min_registered: float,
     progress: Progress = _quiet,
+    max_image_px: int | None = None,
 ) -> dict:
-    """The sparse model of the key frames (pycolmap, in its worker): ``sfm_dir/model``."""
+    """The sparse model of the key frames (pycolmap, in its worker): ``sfm_dir/model``;
+    SIFT on frames no wider than ``max_image_px`` (None: the full frame)."""
     seen = {"registered": 0}
 
     def report(kind, a, n):
@@ -172,6 +174,7 @@ def reconstruct_sfm(
         loop=loop,
         min_fraction=min_registered,
         progress=report,
+        max_image_px=max_image_px,
     )
     tmp = sfm_dir / ".model.tmp"
     if tmp.exists():

@@ -47,6 +47,11 @@ class ProcessSettings:
     overlap: int = 10  # sequential matching neighbours
     loop: int = 6  # frames matched across the orbit's seam
     min_registered: float = 0.5  # of the key frames, or the run fails
+    # SIFT runs on key frames no wider than this (COLMAP scales the keypoints back to
+    # the full frame). The poses need the soil's and leaves' texture, which a 720p
+    # mode already resolves (every key frame registers there); the stalks need the
+    # full frame only in the dense step, which keeps it.
+    sfm_max_image_px: int = 1280
     estimate_clock: bool = True
     # the plot's boundary is placed by the drone's GPS, whose common error (1-2 m
     # for a single-frequency receiver) shifts the whole map: the plants are looked

@@ -415,6 +415,7 @@ def test_the_stages_chained_by_hand_give_the_same_map(processed, survey, tmp_pat
         s.overlap,
         s.loop,
         s.min_registered,
+        max_image_px=s.sfm_max_image_px,
     )
     stages.georegister_sfm(
         tmp_path,
