@@ -90,6 +90,8 @@ def _crop_values(args, user_error) -> dict:
             "seed_spacing_m": plot.seed_spacing_m,
             "stalk_diameter_m": plot.stalk_diameter_m,
         }
+        if plot.row_azimuth_deg is not None:
+            vals["row_azimuth_deg"] = plot.row_azimuth_deg
     for key in ("row_spacing_m", "seed_spacing_m", "stalk_diameter_m"):
         v = getattr(args, key)
         if v is not None:

@@ -97,6 +97,7 @@ def plot_info(plot):
         plot.seed_spacing_m,
         plot.stalk_diameter_m,
         plot.crop_height_m or 2.5,
+        plot.row_azimuth_deg,
     )
 
 

@@ -163,6 +163,14 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
         pm.stats["method_choice"] = chosen
     if cloud.georef is not None:
         pm = georeference(pm, cloud.georef)
+        if cfg.row_azimuth_deg is not None and pm.row_azimuth_deg is not None:
+            longest = max((r.length_m for r in pm.rows), default=0.0)
+            w = selfcheck.row_angle_warning(
+                pm.row_azimuth_deg, cfg.row_azimuth_deg, longest, cfg.seed_spacing_m
+            )
+            if w:
+                log.warning("self-check: %s", w)
+                pm.stats["self_check"]["warnings"].append(w)
     pm.stats["timings_s"] = {"read": round(t_read, 4), **pm.stats["timings_s"]}
     final_dir = out_dir
     out_dir = _staging(final_dir)  # the map's files go into place together

@@ -73,6 +73,7 @@ def locate_config(plot: PlotInfo, method: str):
         row_spacing_m=plot.row_spacing_m,
         seed_spacing_m=plot.seed_spacing_m,
         stalk_diameter_m=plot.stalk_diameter_m,
+        row_azimuth_deg=plot.row_azimuth_deg,
     )
 
 

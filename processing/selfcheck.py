@@ -26,6 +26,27 @@ OFF_ROW = 0.2
 OFF_ROW_SHARE_WARN = 0.1
 
 
+def row_angle_warning(
+    map_azimuth_deg: float,
+    planted_azimuth_deg: float,
+    row_length_m: float,
+    seed_spacing_m: float,
+) -> str | None:
+    """A warning where the map's rows run another way than the plot says they
+    were planted: far enough that a row's ends lie half a seed spacing off the
+    plants (past that, an end plant is nearer its neighbour's place than its own)."""
+    diff = abs((map_azimuth_deg - planted_azimuth_deg + 90.0) % 180.0 - 90.0)
+    shift = 0.5 * row_length_m * float(np.sin(np.radians(diff)))
+    if shift <= 0.5 * seed_spacing_m:
+        return None
+    return (
+        f"the rows run at {map_azimuth_deg:.1f} deg, the plot says "
+        f"{planted_azimuth_deg:.1f} deg: over {row_length_m:.1f} m rows that puts "
+        f"their ends {100 * shift:.0f} cm off, more than half a seed spacing; the "
+        "rows may be misplaced (or the plot's row_azimuth_deg is wrong)"
+    )
+
+
 def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
     """Measures and warnings ({"warnings": [...], ...}) for ``pm``."""
     out: dict = {"warnings": []}

@@ -34,6 +34,7 @@ class PlotInfo:
     seed_spacing_m: float
     stalk_diameter_m: float
     crop_height_m: float = 2.5
+    row_azimuth_deg: float | None = None  # as planted, when the plot file says
 
     @property
     def centre_lat_lon_deg(self) -> tuple[float, float]:

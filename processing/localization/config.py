@@ -18,6 +18,9 @@ class LocateConfig:
     row_spacing_m: float = 0.762
     seed_spacing_m: float = 0.18
     stalk_diameter_m: float = 0.045
+    # the rows' compass bearing as planted (the plot file's row_azimuth_deg): only
+    # the self-check reads it, to warn of a map whose rows run another way
+    row_azimuth_deg: float | None = None
     units: str = "auto"  # auto | m | cm | mm
     method: str = "voting"
     # is there soil in the cloud? auto: read it with soil, and as a cloud without

@@ -65,3 +65,60 @@ def test_warns_on_an_off_row_map(good_map):
     c = check(off, s.seed_spacing_m, s.row_spacing_m)
     assert any("from their row line" in w for w in c["warnings"]), c
     assert c["off_row_share"] > 0.3
+
+
+def test_rows_that_run_another_way_than_planted_are_warned_of():
+    from processing.selfcheck import row_angle_warning
+
+    # half a degree over 5 m rows: the ends 2 cm off, well inside half a seed spacing
+    assert row_angle_warning(20.5, 20.0, 4.8, 0.18) is None
+    # 4.9 degrees over 3.4 m rows: the ends 14 cm off, past half of 19 cm
+    w = row_angle_warning(13.2, 18.09, 3.39, 0.193)
+    assert w and "13.2 deg" in w and "18.1 deg" in w and "14 cm off" in w
+    # bearings of rows wrap at 180: 179 and 1 are 2 degrees apart
+    assert row_angle_warning(179.0, 1.0, 3.0, 0.18) is None
+    assert row_angle_warning(179.0, 1.0, 10.0, 0.18) is not None
+
+
+def test_survey_locate_checks_the_rows_against_the_plot_s_azimuth(tmp_path):
+    """The same cloud, its plot file's row_azimuth_deg true and then 10 deg off."""
+    import json
+    import subprocess
+    import sys
+
+    def survey(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "mission", *map(str, args)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
+    f = tmp_path / "f"
+    assert (
+        survey(
+            "sitl", "field", "--preset", "tof", "--points", "200000", "-o", f
+        ).returncode
+        == 0
+    )
+    plot = json.loads((f / "plot.geojson").read_text())
+    for name, turn in (("true", 0.0), ("off", 10.0)):
+        p = json.loads(json.dumps(plot))
+        p["properties"]["row_azimuth_deg"] = (
+            p["properties"]["row_azimuth_deg"] + turn
+        ) % 180
+        (tmp_path / f"{name}.geojson").write_text(json.dumps(p))
+        r = survey(
+            "locate",
+            f / "cloud.ply",
+            "--plot",
+            tmp_path / f"{name}.geojson",
+            "--no-picture",
+            "-o",
+            tmp_path / name,
+        )
+        assert r.returncode == 0, r.stderr
+        warns = json.loads((tmp_path / name / "summary.json").read_text())[
+            "self_check"
+        ]["warnings"]
+        assert any("the rows run at" in w for w in warns) == (turn > 0), warns
