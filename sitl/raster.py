@@ -317,13 +317,7 @@ class Raster:
     """The world uploaded once into a GL context; `render` draws a frame."""
 
     def __init__(self, world: World):
-        import moderngl
-
-        try:
-            self.ctx = moderngl.create_standalone_context(backend="egl")
-        except Exception:  # no EGL: the platform's default (GLX, WGL, CGL)
-            self.ctx = moderngl.create_standalone_context()
-        ctx = self.ctx
+        self.ctx = ctx = gl_context()
         self.world = world
         pos, tint, kind, sway, phase, idx, casters, k = [], [], [], [], [], [], [], 0
         for m in world.meshes:
@@ -591,22 +585,27 @@ class Raster:
             prog["frame_seed"].value = frame_seed
 
 
+def gl_context():
+    """A headless OpenGL context: EGL (Mesa's llvmpipe where there is no GPU), else
+    the platform's default (GLX, WGL, CGL)."""
+    import moderngl
+
+    try:
+        return moderngl.create_standalone_context(backend="egl")
+    except Exception:
+        return moderngl.create_standalone_context()
+
+
 def check_available() -> None:
     """Raise `RendererUnavailable`, saying what to install, where no OpenGL
     context can be made here (a cheap probe before a worker depends on it)."""
     from sitl.camera_model import RendererUnavailable
 
     try:
-        import moderngl
-
-        try:
-            ctx = moderngl.create_standalone_context(backend="egl")
-        except Exception:
-            ctx = moderngl.create_standalone_context()
-        ctx.release()
+        gl_context().release()
     except Exception as e:
         raise RendererUnavailable(
             f"the simulated camera's rasteriser needs OpenGL ({e}); on Debian "
             "install libegl1 libegl-mesa0 libgl1-mesa-dri, or choose the ray "
-            "caster (--renderer raycast), about 15 times slower"
+            "caster (--renderer raycast), about 10 times slower at 1080p"
         ) from e

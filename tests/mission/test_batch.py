@@ -174,9 +174,7 @@ def test_a_worker_killed_mid_survey_and_the_batch_completes(tmp_path, clouds, ca
 
     t = threading.Thread(target=killer)
     t.start()
-    rc = main(
-        ["batch", str(jobs), "-o", str(farm), "--workers", "2", "--allow-unresolved"]
-    )
+    rc = main(["batch", str(jobs), "-o", str(farm), "--workers", "2"])
     t.join()
     cap = capsys.readouterr()
     assert killed, "no survey was seen running"
@@ -194,7 +192,6 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_resumes(tmp_path, clouds):
     jobs = _jobs(tmp_path, clouds, bad=False)
     farm = tmp_path / "farm"
     cmd = [sys.executable, "-m", "mission", "batch", str(jobs), "-o", str(farm)]
-    cmd.append("--allow-unresolved")  # the 960x540 orbit: see conftest
     p = subprocess.Popen(
         [*cmd, "--workers", "1"],
         stdout=subprocess.PIPE,
@@ -285,7 +282,6 @@ def test_a_real_scheduler_and_two_dask_workers(tmp_path, clouds, capsys):
                 str(farm),
                 "--scheduler",
                 address,
-                "--allow-unresolved",
             ]
         )
         cap = capsys.readouterr()
@@ -364,7 +360,6 @@ def test_a_csv_of_surveys_with_per_row_options(tmp_path, clouds, capsys):
             str(farm),
             "--workers",
             "1",
-            "--allow-unresolved",
         ]
     )
     capsys.readouterr()
@@ -412,7 +407,6 @@ def test_several_dates_of_one_plot_end_with_its_season(tmp_path, capsys):
             str(farm),
             "--workers",
             "2",
-            "--allow-unresolved",
         ]
     )
     cap = capsys.readouterr()
