@@ -134,11 +134,9 @@ def _plot_and_models(args, user_error):
     from mission.plot import read_plot
 
     plot = read_plot(args.plot)
-    st = _settings(args, user_error)
-    if plot.crop_height_m is not None:
-        from dataclasses import replace
+    from mission.orbit import settings_for
 
-        st = replace(st, crop_height_m=plot.crop_height_m)
+    st = settings_for(plot, _settings(args, user_error))
     return plot, camera(args.camera), vehicle(args.vehicle), st
 
 

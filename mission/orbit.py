@@ -165,6 +165,13 @@ def _fit_distance(corners, elev, roi_z, cam, angles, limit: float) -> float:
     return hi
 
 
+def settings_for(plot: Plot, st: OrbitSettings = OrbitSettings()) -> OrbitSettings:
+    """The settings aimed at this plot: its own crop height, where the file gives one."""
+    if plot.crop_height_m is None:
+        return st
+    return replace(st, crop_height_m=plot.crop_height_m)
+
+
 def standoff_for(alt_m: float) -> float:
     return WASH_BASE_M + math.tan(math.radians(WASH_HALF_ANGLE_DEG)) * alt_m
 

@@ -96,7 +96,7 @@ def process(
     origin = stages.enu_origin(track, plot)
     intr = lens.intrinsics(info.width_px, info.height_px)
     s = settings or ProcessSettings()
-    stalk_px = stalk_pixels(track, plot, intr.fx)
+    stalk_px = stalk_pixels(track, plot, intr.fx, origin)
     unresolved = stalk_px is not None and stalk_px < STALK_PX_MIN
     resolution = (
         f"a {100 * plot.stalk_diameter_m:.1f} cm stalk spans {stalk_px:.1f} px at "

@@ -9,7 +9,7 @@ import numpy as np
 
 from processing.errors import FlightLogError
 from processing.flight_log import FlightTrack
-from processing.stages import _enu, enu_origin
+from processing.georef import wgs84_to_enu
 from processing.survey_params import PlotInfo
 
 # Pixels a stalk must span to be found. Below two samples across, the stalk
@@ -19,11 +19,13 @@ from processing.survey_params import PlotInfo
 STALK_PX_MIN = 2.0
 
 
-def stalk_pixels(track: FlightTrack, plot: PlotInfo, fx_px: float) -> float | None:
+def stalk_pixels(
+    track: FlightTrack, plot: PlotInfo, fx_px: float, origin
+) -> float | None:
     """How many pixels the plot's stalk spans while filming: its diameter over the
     ground resolution at the camera's median distance from the plot centre (at
-    half the crop's height, where the orbit aims). None without a usable track."""
-    origin = enu_origin(track, plot)
+    half the crop's height, where the orbit aims). ``origin`` is the map's
+    (stages.enu_origin). None without a usable track."""
     try:
         t0, t1 = track.video_windows()[0]
     except FlightLogError:  # a log without recording events: all of it
@@ -33,7 +35,8 @@ def stalk_pixels(track: FlightTrack, plot: PlotInfo, fx_px: float) -> float | No
     ok = np.isfinite(v["lat"]) & np.isfinite(v["lon"]) & np.isfinite(v["alt_rel"])
     if ok.sum() < 2:
         return None
-    en = _enu(v["lat"][ok], v["lon"][ok], np.full(ok.sum(), origin[2]), origin)[:, :2]
+    lla = np.column_stack([v["lat"][ok], v["lon"][ok], np.full(ok.sum(), origin[2])])
+    en = wgs84_to_enu(lla, origin)[:, :2]
     up = v["alt_rel"][ok] - plot.crop_height_m / 2
     dist = float(np.median(np.sqrt((en**2).sum(axis=1) + up**2)))
     return plot.stalk_diameter_m * fx_px / max(dist, 0.1)

@@ -336,12 +336,10 @@ def planned_frame_size(plot) -> tuple[tuple[int, int], str]:
     the smallest in which the planned orbit resolves the plot's stalks; and a line
     saying so."""
     from mission.camera import CAMERAS, VEHICLES, video_size_for
-    from mission.orbit import OrbitSettings, PlanError, plan_orbit, width_for_stalks
+    from mission.orbit import PlanError, plan_orbit, settings_for, width_for_stalks
 
     cam = CAMERAS["sitl"]
-    st = OrbitSettings()
-    if plot.crop_height_m is not None:  # as `survey plan` aims
-        st = OrbitSettings(crop_height_m=plot.crop_height_m)
+    st = settings_for(plot)  # as `survey plan` aims
     try:
         plan = plan_orbit(plot, cam, VEHICLES["sitl"], st)
     except PlanError as e:
