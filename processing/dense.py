@@ -14,13 +14,18 @@ it. The cloud is cropped to the plot (with a margin) as it is built.
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
-from dataclasses import dataclass, field
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from processing.errors import ProcessingError
+from processing.fusion import Fusion, thin
 
 
 class DenseError(ProcessingError):
@@ -35,6 +40,19 @@ class DenseSettings:
     block: int = 5  # SGBM window, pixels
     voxel_m: float = 0.004  # each pair's points thinned to this
     max_pairs: int | None = None
+    # points fused at once: fusion holds about 100 bytes a point, so 2 GB; more
+    # than this and the points are fused in tiles spilled to disk
+    tile_points: int = 20_000_000
+    # pairs matched at once (0: one per core, at most 4: a 4K pair in flight
+    # holds about 1 GB)
+    threads: int = 0
+
+    def params(self) -> dict:
+        """The settings that shape the cloud (the manifest's record): how many
+        threads match and how many points are fused at once do not."""
+        out = asdict(self)
+        del out["threads"], out["tile_points"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -203,46 +221,17 @@ def _box_corners(crop: Crop) -> np.ndarray:
     )
 
 
-def _thin(xyz: np.ndarray, rgb: np.ndarray, voxel: float):
-    _, idx = np.unique(_voxel_keys(xyz, voxel), return_index=True)
-    return xyz[idx], rgb[idx]
-
-
-def _voxel_keys(xyz: np.ndarray, size: float) -> np.ndarray:
-    """One int64 per voxel of ``size`` metres (21 bits per axis: 20 km at 1 cm)."""
-    ijk = np.floor(xyz / size).astype(np.int64) + (1 << 20)
-    return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
-
-
-def fuse(parts: list[tuple[np.ndarray, np.ndarray]], st: DenseSettings):
-    """Keep the points that at least ``min_views`` other pairs agree with (their
-    points fall in the same ``fuse_m`` voxel), then thin to one per ``voxel_m``."""
-    if not parts:
-        return np.zeros((0, 3)), np.zeros((0, 3), np.uint8)
-    xyz = np.vstack([p[0] for p in parts])
-    rgb = np.vstack([p[1] for p in parts])
-    pid = np.concatenate([np.full(len(p[0]), k, np.int64) for k, p in enumerate(parts)])
-    support = np.zeros(len(xyz), np.int64)
-    # two voxel grids half a voxel apart: a surface split by one grid is whole in
-    # the other; a point's support is the better of the two
-    for shift in (0.0, 0.5 * st.fuse_m):
-        key = _voxel_keys(xyz + shift, st.fuse_m)
-        vox, inv = np.unique(key, return_inverse=True)
-        pairs_in = np.unique(inv * len(parts) + pid)  # (voxel, pair) once each
-        n_pairs = np.bincount(pairs_in // len(parts), minlength=len(vox))
-        support = np.maximum(support, n_pairs[inv] - 1)
-    keep = support >= st.min_views
-    xyz, rgb = xyz[keep], rgb[keep]
-    return _thin(xyz, rgb, st.voxel_m)
-
-
 def densify(
     model_dir: str | Path,
     images_dir: str | Path,
     crop: Crop,
     settings: DenseSettings = DenseSettings(),
     progress=None,
+    spill_dir: str | Path | None = None,
 ) -> DenseCloud:
+    """The fused cloud of ``crop`` from the model's registered frames. Where the
+    points are too many to fuse at once they are spilled to a temporary folder in
+    ``spill_dir`` (the system's temporary folder if None), removed at the end."""
     import cv2
 
     t0 = time.perf_counter()
@@ -258,33 +247,54 @@ def densify(
             f"{model_dir}: no two registered frames {settings.baseline_deg:g}° apart"
         )
     images_dir = Path(images_dir)
-    cache: dict[str, np.ndarray] = {}
 
     def image(v: View) -> np.ndarray:
-        if v.name not in cache:
-            img = cv2.imread(str(images_dir / v.name), cv2.IMREAD_COLOR)
-            if img is None:
-                raise DenseError(f"{images_dir / v.name}: cannot be read")
-            cache[v.name] = img
-        return cache[v.name]
+        img = cv2.imread(str(images_dir / v.name), cv2.IMREAD_COLOR)
+        if img is None:
+            raise DenseError(f"{images_dir / v.name}: cannot be read")
+        return img
 
-    parts, raw = [], 0
-    for k, (i, j) in enumerate(pairs):
-        res = _stereo(
-            image(views[i]), image(views[j]), views[i], views[j], crop, settings
+    def pair_points(ij: tuple[int, int]):
+        va, vb = views[ij[0]], views[ij[1]]
+        res = _stereo(image(va), image(vb), va, vb, crop, settings)
+        if res is None or not len(res[0]):
+            return 0, None
+        return len(res[0]), thin(*res, settings.voxel_m)
+
+    raw = 0
+    workers = settings.threads or min(os.cpu_count() or 1, 4)
+    with (
+        tempfile.TemporaryDirectory(prefix=".dense-spill-", dir=spill_dir) as tmp,
+        ThreadPoolExecutor(workers) as pool,
+    ):
+        box = _box_corners(crop)
+        fusion = Fusion(
+            box[:, :2].min(0),
+            box[:, :2].max(0),
+            len(pairs),
+            Path(tmp),
+            fuse_m=settings.fuse_m,
+            voxel_m=settings.voxel_m,
+            min_views=settings.min_views,
+            tile_points=settings.tile_points,
         )
-        for name in list(cache):  # keep only the frames still to come
-            if name not in (views[j].name, views[(j + 1) % len(views)].name):
-                cache.pop(name)
-        if res is not None and len(res[0]):
-            raw += len(res[0])
-            parts.append(_thin(*res, settings.voxel_m))
+        # pairs run side by side (OpenCV lets go of the GIL) and are fused in
+        # order, so the cloud is the same whatever the number of threads
+        ahead: deque = deque()
+        todo = iter(pairs)
+        for k in range(len(pairs)):
+            while len(ahead) < 2 * workers and (ij := next(todo, None)) is not None:
+                ahead.append(pool.submit(pair_points, ij))
+            n_raw, pts = ahead.popleft().result()
+            if pts is not None:
+                raw += n_raw
+                fusion.add(*pts)
+            if progress:
+                progress("stereo", k, len(pairs))
+        t1 = time.perf_counter()
         if progress:
-            progress("stereo", k, len(pairs))
-    t1 = time.perf_counter()
-    if progress:
-        progress("fusion", -1, 0)
-    xyz, rgb = fuse(parts, settings)
+            progress("fusion", -1, 0)
+        xyz, rgb = fusion.result()
     t2 = time.perf_counter()
     return DenseCloud(
         xyz,

@@ -177,7 +177,7 @@ def _stages(video, flight_log, plot, out, camera, s, st, origin, stalk_px) -> di
     den = st.run(
         "dense",
         {"model": out / "sfm" / "enu"},
-        {"dense": asdict(s.dense), "margin_m": s.crop_margin_m, "plot": asdict(plot)},
+        {"dense": s.dense.params(), "margin_m": s.crop_margin_m, "plot": asdict(plot)},
         lambda: stages.densify_plot(
             out / "sfm" / "enu",
             out / "frames",

@@ -287,6 +287,7 @@ def densify_plot(
         crop,
         settings,
         progress=lambda stage, k, n: progress("dense", k, n, stage),
+        spill_dir=out,
     )
     if len(dc.xyz) < 1000:
         raise ProcessingError(

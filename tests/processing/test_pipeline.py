@@ -6,6 +6,7 @@ and bad input refused with one line and no map."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import shutil
@@ -434,7 +435,8 @@ def test_the_stages_chained_by_hand_give_the_same_map(processed, survey, tmp_pat
         stages.plot_polygon_en_m(plot, origin),
         plot,
         s.crop_margin_m,
-        s.dense,
+        # one stereo thread here, one per core in the pipeline: the same cloud
+        dataclasses.replace(s.dense, threads=1),
         origin,
     )
     stages.locate_plants(
