@@ -24,6 +24,9 @@ class Plane:
         return xyz @ self.normal - self.d
 
 
+REACH_PCT = 0.5  # % of points at each end left out of the plants' reach
+
+
 def fit_ground_plane(
     sample: np.ndarray, iterations: int, rng: np.random.Generator
 ) -> Plane:
@@ -60,10 +63,17 @@ def fit_ground_plane(
         m = inl.mean(axis=0)
         n = np.linalg.svd(inl - m, full_matrices=False)[2][2]
         d = float(m @ n)
+    # up is the side the plants reach further to: tillage ridges, clods and noise
+    # lie on both sides of the soil's middle, the plants on one only and higher than
+    # the soil's relief. (Counting the points on each side, as this did, is a coin
+    # toss on ridged soil, where the densest plane, the one RANSAC finds, lies along
+    # the crests or along the furrows.) The reach is taken from the middle of the
+    # soil band, and the 0.5 % of points at each end are left to stray points.
     h = q @ n - d
-    up = np.count_nonzero((h > 3 * thr) & (h < 0.5 * size))
-    down = np.count_nonzero((h < -3 * thr) & (h > -0.5 * size))
-    if down > up:
+    band = np.abs(h) < 3 * thr
+    h = h - (float(np.median(h[band])) if band.any() else 0.0)
+    lo, hi = np.percentile(h, [REACH_PCT, 100 - REACH_PCT])
+    if -lo > hi:
         n, d = -n, -d
     frac = float(np.mean(np.abs(q @ n - d) < thr))
     return Plane(normal=n, d=d + float(centre @ n), threshold=thr, inlier_fraction=frac)

@@ -28,6 +28,52 @@ def test_ransac_plane_finds_tilted_soil_and_points_up():
     assert pl.inlier_fraction > 0.7
 
 
+def _basis(n):
+    e1 = np.cross(n, [1, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def test_up_is_where_seedlings_reach_above_ridged_soil():
+    """Seedlings a few cm tall over ridges as high: as many soil points lie on
+    each side of the plane, but only the seedlings reach past the ridges."""
+    rng = np.random.default_rng(5)
+    n_true = np.array([0.07, -0.07, 1.0]) / np.linalg.norm([0.07, -0.07, 1.0])
+    e1, e2 = _basis(n_true)
+    uv = rng.uniform(-1.5, 1.5, (40_000, 2))
+    relief = 0.033 * np.cos(2 * np.pi * uv[:, 1] / 0.64) + rng.normal(0, 0.012, 40_000)
+    soil_pts = uv[:, :1] * e1 + uv[:, 1:] * e2 + relief[:, None] * n_true
+    # 27 seedlings, 8 cm tall, on the ridges' crests
+    base = np.c_[rng.uniform(-1.4, 1.4, 27), 0.64 * rng.integers(-2, 3, 27)]
+    per = np.repeat(base, 40, axis=0) + rng.normal(0, 0.01, (27 * 40, 2))
+    hs = 0.033 + rng.uniform(0.0, 0.085, (27 * 40, 1))
+    plants = per[:, :1] * e1 + per[:, 1:] * e2 + hs * n_true
+    for seed in range(3):
+        pl = ground.fit_ground_plane(
+            np.vstack([soil_pts, plants]), 300, np.random.default_rng(seed)
+        )
+        assert pl.normal @ n_true > 0.99
+
+
+def test_up_under_a_closed_canopy():
+    """Most points in the canopy, a metre up, few on the soil: still up."""
+    rng = np.random.default_rng(6)
+    n_true = np.array([0.0, 0.05, 1.0]) / np.linalg.norm([0.0, 0.05, 1.0])
+    e1, e2 = _basis(n_true)
+    uv = rng.uniform(-2, 2, (30_000, 2))
+    h = np.where(
+        rng.random(30_000) < 0.3,
+        rng.normal(0, 0.004, 30_000),
+        rng.normal(1.0, 0.08, 30_000),
+    )
+    pts = uv[:, :1] * e1 + uv[:, 1:] * e2 + h[:, None] * n_true
+    pl = ground.fit_ground_plane(pts, 300, np.random.default_rng(0))
+    assert pl.normal @ n_true > 0.99
+    assert (
+        abs(np.median(pts @ pl.normal - pl.d)) > 0.5
+    )  # the soil's plane, not the canopy's
+
+
 def test_soil_surface_follows_ridges_and_fills_gaps():
     x, y = RNG.uniform(0, 3, 60_000), RNG.uniform(0, 3, 60_000)
     z = 0.03 * np.cos(2 * np.pi * y / 0.76) + 0.02 * x
