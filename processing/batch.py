@@ -131,11 +131,15 @@ def _stages(job: SurveyJob, out: Path, emit) -> list[str]:
                 "reconstruction worker: start workers with "
                 "DASK_DISTRIBUTED__WORKER__DAEMON=False (or dask worker --no-nanny)"
             )
+        base = ProcessSettings()
         settings = replace(
-            ProcessSettings(),
+            base,
             spacing_deg=job.key_frame_deg,
             method=job.method,
             allow_unresolved=job.allow_unresolved,
+            # the batch runs surveys side by side, a worker per core where the
+            # memory allows: each survey's stereo keeps to one thread
+            dense=replace(base.dense, threads=1),
         )
         cam = job.camera or {}
         lens = Lens(cam["sensor_w_mm"], cam["sensor_h_mm"], cam["focal_mm"])
