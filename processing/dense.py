@@ -263,38 +263,45 @@ def densify(
 
     raw = 0
     workers = settings.threads or min(os.cpu_count() or 1, 4)
-    with (
-        tempfile.TemporaryDirectory(prefix=".dense-spill-", dir=spill_dir) as tmp,
-        ThreadPoolExecutor(workers) as pool,
-    ):
-        box = _box_corners(crop)
-        fusion = Fusion(
-            box[:, :2].min(0),
-            box[:, :2].max(0),
-            len(pairs),
-            Path(tmp),
-            fuse_m=settings.fuse_m,
-            voxel_m=settings.voxel_m,
-            min_views=settings.min_views,
-            tile_points=settings.tile_points,
-        )
-        # pairs run side by side (OpenCV lets go of the GIL) and are fused in
-        # order, so the cloud is the same whatever the number of threads
-        ahead: deque = deque()
-        todo = iter(pairs)
-        for k in range(len(pairs)):
-            while len(ahead) < 2 * workers and (ij := next(todo, None)) is not None:
-                ahead.append(pool.submit(pair_points, ij))
-            n_raw, pts = ahead.popleft().result()
-            if pts is not None:
-                raw += n_raw
-                fusion.add(*pts)
+    try:
+        with (
+            tempfile.TemporaryDirectory(prefix=".dense-spill-", dir=spill_dir) as tmp,
+            ThreadPoolExecutor(workers) as pool,
+        ):
+            box = _box_corners(crop)
+            fusion = Fusion(
+                box[:, :2].min(0),
+                box[:, :2].max(0),
+                len(pairs),
+                Path(tmp),
+                fuse_m=settings.fuse_m,
+                voxel_m=settings.voxel_m,
+                min_views=settings.min_views,
+                tile_points=settings.tile_points,
+            )
+            # pairs run side by side (OpenCV lets go of the GIL) and are fused in
+            # order, so the cloud is the same whatever the number of threads
+            ahead: deque = deque()
+            todo = iter(pairs)
+            for k in range(len(pairs)):
+                while len(ahead) < 2 * workers and (ij := next(todo, None)) is not None:
+                    ahead.append(pool.submit(pair_points, ij))
+                n_raw, pts = ahead.popleft().result()
+                if pts is not None:
+                    raw += n_raw
+                    fusion.add(*pts)
+                if progress:
+                    progress("stereo", k, len(pairs))
+            t1 = time.perf_counter()
             if progress:
-                progress("stereo", k, len(pairs))
-        t1 = time.perf_counter()
-        if progress:
-            progress("fusion", -1, 0)
-        xyz, rgb = fusion.result()
+                progress("fusion", -1, 0)
+            xyz, rgb = fusion.result()
+    except OSError as exc:  # the spill folder: full, or not writable
+        where = spill_dir or tempfile.gettempdir()
+        raise ProcessingError(
+            f"{where}: the dense step could not write its points there "
+            f"({exc.strerror or exc}); a 4K survey needs a few GB free there"
+        ) from None
     t2 = time.perf_counter()
     return DenseCloud(
         xyz,

@@ -86,3 +86,27 @@ def test_unique_is_numpys():
     a = np.random.default_rng(3).integers(0, 50, 1000)
     np.testing.assert_array_equal(unique(a), np.unique(a))
     assert len(unique(np.zeros(0, np.int64))) == 0
+
+
+def test_a_spill_folder_that_cannot_be_written_is_one_clear_error(
+    tmp_path, monkeypatch
+):
+    import pytest
+
+    from processing import dense
+    from processing.errors import ProcessingError
+
+    # three frames round an orbit: the dense step gets as far as its spill folder
+    views = [
+        dense.View(
+            f"{k}.jpg", np.eye(3), np.array([np.cos(a), np.sin(a), 10.0]), np.eye(3)
+        )
+        for k, a in enumerate(np.radians([0.0, 10.0, 20.0]))
+    ]
+    monkeypatch.setattr(dense, "views_of", lambda _d: views)
+    crop = dense.Crop(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), 0.5, -1.0, 2.0)
+    missing = tmp_path / "not-here"
+    with pytest.raises(
+        ProcessingError, match="not-here: the dense step could not write"
+    ):
+        dense.densify(tmp_path, tmp_path, crop, spill_dir=missing)
