@@ -153,6 +153,7 @@ class Fusion:
         rec["xyz"] = xyz - self.origin
         rec["rgb"] = rgb
         rec["pair"] = pair
+        rec["core"] = 1
         for dx in (-1, 0, 1):
             for dy in (-1, 0, 1):
                 t = tile + (dx, dy)
@@ -166,11 +167,10 @@ class Fusion:
                     )
                     if not near.any():
                         continue
-                    sel, t = rec[near], t[near]
+                    sel, t = rec[near], t[near]  # a copy, marked not its own
                     sel["core"] = 0
                 else:
-                    sel = rec.copy()
-                    sel["core"] = 1
+                    sel = rec
                 self._write(sel, t)
 
     def _write(self, rec: np.ndarray, tile: np.ndarray) -> None:
