@@ -68,6 +68,10 @@ def units_note(units_per_m: float, given: str) -> str:
     return f"dimensionless: {units_per_m:.4g} units per metre ({100 / units_per_m:.4g} cm per unit)"
 
 
+def _no_rows(rs) -> bool:
+    return rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB
+
+
 def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
     """``rs``, or the rows of the points in ``part`` where their comb is clearer;
     looked for only while ``rs`` is unclear (under CLEAR_COMB) and ``part`` holds
@@ -119,7 +123,13 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
         spacing = (s_range[0] + s_range[1]) / 2
         if cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7:
             rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
-        if rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB:
+        elif _no_rows(rs):
+            # last, before refusing: a closed canopy (or one of unknown units) whose
+            # leaves meet between the rows still holds its plants' whorls, the
+            # tops, over the rows; a lean that carries them off the rows only
+            # blurs their comb, which must then be clear by itself
+            rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+        if _no_rows(rs):
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"
             )

@@ -13,6 +13,10 @@ import numpy as np
 
 N_BINS = 4096
 MIN_PERIODS = 2.5  # a comb needs three rows; its outline's leakage has fewer periods
+# a row stands out from the ground beside it: a midline is a row only when it
+# carries this much more crop than the quarter lines on either side of it (a
+# uniform fill between rows gives 1; a row a quarter spacing wide at its base, 2)
+QUARTER_CONTRAST = 1.5
 
 
 def _extent(r: np.ndarray) -> float:
@@ -91,11 +95,19 @@ def _peak_near(freqs: np.ndarray, p: np.ndarray, f: float, tol: float = 0.03):
 
 
 def _midlines_full(r: np.ndarray, phase: float, spacing: float) -> bool:
-    """Do the lines halfway between the comb's lines carry crop like the lines do?"""
+    """Are the lines halfway between the comb's lines rows too: carrying crop like
+    the lines do, and standing out from the ground on either side of them?
+
+    A row is a line of plants with less crop beside it, so a midline that is a row
+    carries more than the quarter lines between it and the comb's lines. A closed
+    canopy, whose leaves meet between the rows, fills the midlines as well, but
+    evenly: its midlines are no peaks, and halving there would put a row on leaves.
+    """
     u = (r / spacing - phase) % 1.0  # 0 on a line, 0.5 midway
     on = np.count_nonzero((u < 0.08) | (u > 0.92))
     mid = np.count_nonzero(np.abs(u - 0.5) < 0.08)
-    return mid >= 0.4 * on
+    quarter = np.count_nonzero(np.abs(np.abs(u - 0.5) - 0.25) < 0.04)  # as wide
+    return mid >= 0.4 * on and mid >= QUARTER_CONTRAST * quarter
 
 
 def find_rows(

@@ -1,8 +1,9 @@
 """Each stage of the voting method on small generated data."""
 
 import numpy as np
+import pytest
 
-from processing.evaluate import evaluate
+from processing.evaluate import evaluate, score_map
 from processing.localization import ground, rows, soil, stems, voting
 
 RNG = np.random.default_rng(1)
@@ -115,6 +116,41 @@ def test_hough_prefers_the_fundamental_not_a_harmonic():
     assert abs(rs.spacing - 0.75) < 0.005
 
 
+def _closed_canopy(spacing, fill_share, width):
+    """Rows with leaves meeting between them: a share of the crop spread evenly
+    across the rows' span, the rest on the rows."""
+    uv = _row_points(0.3, spacing, width=width)
+    n = int(len(uv) * fill_share / (1 - fill_share))
+    c, s = np.cos(0.3), np.sin(0.3)
+    across = RNG.uniform(-2.5 * spacing, 2.5 * spacing, n)
+    along = RNG.uniform(-2, 2, n)
+    fill = np.column_stack([across * c - along * s, across * s + along * c]) + [3, -1]
+    return np.vstack([uv, fill])
+
+
+@pytest.mark.parametrize("fill_share, width", [(0.8, 0.06), (0.6, 0.15)])
+def test_a_closed_canopy_keeps_its_row_spacing(fill_share, width):
+    """Leaves meeting between the rows fill the midlines as much as the rows'
+    edges; the midlines are no rows (before, the comb was halved twice, to a
+    quarter of the spacing, 0.195, and the map's scale with it)."""
+    uv = _closed_canopy(0.762, fill_share, width)
+    rs = rows.find_rows(uv, (0.1, 2.0))
+    assert abs(rs.spacing - 0.762) < 0.015
+    assert len(rs.offsets) == 5
+
+
+def test_rows_of_alternating_density_are_still_halved():
+    """A planter's passes can leave every other row sparser: the comb is clearest at
+    twice the spacing, and its midlines, rows that stand out from the soil beside
+    them, make it half that."""
+    dense = _row_points(0.3, 1.5, n_rows=4, per_row=4000, width=0.03)
+    sparse = _row_points(0.3, 1.5, n_rows=4, per_row=2000, width=0.03)
+    c, s = np.cos(0.3), np.sin(0.3)
+    sparse = sparse + 0.75 * np.array([c, s])  # halfway between the dense rows
+    rs = rows.find_rows(np.vstack([dense, sparse]), (0.4, 2.0))
+    assert abs(rs.spacing - 0.75) < 0.01
+
+
 def test_kmeans_soil_clusters_are_the_big_low_ones():
     z = np.concatenate(
         [
@@ -212,5 +248,39 @@ def test_three_rows_of_seedlings_keep_their_spacing():
     )
     pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
     assert len(pm.rows) == 3
+    # the scale from the tops' comb: each leaning top blurs it a little
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     assert np.isfinite(pm.measured_row_spacing)
+
+
+def test_a_closed_v10_canopy_of_unknown_units_gives_its_map():
+    """Maize at V10 (1.0 m, to 1.6 m) in 76 cm rows, leaves meeting between the
+    rows, a 250 k-point cloud of unknown units: neither all the crop's points nor
+    its lower half show the rows (the comb of all is at twice the spacing, 0.06
+    clear); the plants' tops do. The map was refused before ("no crop rows")."""
+    from processing.cloud import PointCloud
+    from processing.localization.config import PRESETS as METHOD
+    from processing.localization.voting_method import locate
+    from sitl.field import PRESETS, make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.season import grow, season_spec
+
+    spec = PRESETS["cloud1"].with_(seed=16, n_points=250_000)
+    fld = grow(make_field(season_spec(spec)), 50)
+    sc = sample_cloud(fld)
+    cfg = METHOD["maize"].with_(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
+    )
+    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    assert len(pm.rows) == spec.n_rows
+    # the scale from the tops' comb: each leaning top blurs it a little
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    score = score_map(
+        pm.plants,
+        sc.truth,
+        0.5 * spec.seed_spacing_m * spec.units_per_m,
+        spec.units_per_m,
+    )
+    assert score.found >= 0.9 and score.precision >= 0.9
