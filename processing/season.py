@@ -40,6 +40,11 @@ PRESENT_ABOVE_M = 0.02  # vegetation in a cloud: points this far over the local 
 PRESENT_BAND_MIN_M = 0.04
 PRESENT_BAND_MAX_M = 0.15
 PRESENT_RADIUS_SEED_SPACINGS = 0.25  # ... within this of the plant's place
+PRESENT_CORE_SEED_SPACINGS = 0.1  # ... or within this: a tall plant's whorl (its
+# leaves' sheaths about the stalk, a few cm across) rather than its leaves
+DRIFT_PCT = 90  # a plant is looked for within this percentile of how far the
+# season's plants moved between the two dates (their tops move as they grow and
+# lean, and each map places them to a cm or two)
 PRESENT_SEPARATION = 2.0  # a cloud tells a plant from an empty place when the
 # evidence at four in five of its map's plants is twice that at four in five gaps
 PRESENT_MIN_POINTS = 3  # ... at least this many (a floor under the threshold each
@@ -150,6 +155,7 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
     tell from a loss is "missing"."""
     hull = [_extent(xy, spacing) for xy in placed]
     n = len(maps)
+    drift = _drifts(tracks, n)
     status = {}
     for tr in tracks:
         first, last = min(tr.found), max(tr.found)
@@ -162,8 +168,10 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
                 status[tr.season_id, k] = "missed"
             elif not hull[k](pos):
                 status[tr.season_id, k] = "outside"  # that flight's map ends short
-            else:
-                looks[k] = _vegetation(maps[k], motions[k], pos)
+            else:  # looked for where it was found nearest in time
+                j = last if k > last else first
+                place = np.asarray(tr.found[j][:2])
+                looks[k] = _vegetation(maps[k], motions[k], place, drift[j, k])
         # the last date it stood there: found, or seen standing in a cloud
         last_seen = max([last] + [k for k, seen in looks.items() if seen])
         after = [k for k in looks if k > last_seen]
@@ -191,13 +199,35 @@ def _extent(xy: np.ndarray, spacing: float):
     return lambda p: bool(np.all((lo <= (p - c) @ vt.T) & ((p - c) @ vt.T <= hi)))
 
 
-def _vegetation(m: DatedMap, motion, pos: np.ndarray) -> bool | None:
-    """Does the map's cloud show a plant standing at ``pos`` (season frame)? None
-    where it cannot tell (no cloud, or one that does not part plants from gaps)."""
+def _drifts(tracks, n: int) -> np.ndarray:
+    """D[a, b]: how far the plants found on dates a and b moved between them (m,
+    DRIFT_PCT over those plants; the widest of the season where fewer than five
+    were found on both)."""
+    D = np.full((n, n), np.nan)
+    for a in range(n):
+        for b in range(a + 1, n):
+            d = [
+                np.hypot(
+                    tr.found[a][0] - tr.found[b][0], tr.found[a][1] - tr.found[b][1]
+                )
+                for tr in tracks
+                if a in tr.found and b in tr.found
+            ]
+            if len(d) >= 5:
+                D[a, b] = D[b, a] = np.percentile(d, DRIFT_PCT)
+    D[~np.isfinite(D)] = np.nanmax(D) if np.isfinite(D).any() else 0.0
+    np.fill_diagonal(D, 0.0)
+    return D
+
+
+def _vegetation(m: DatedMap, motion, pos: np.ndarray, search_m: float) -> bool | None:
+    """Does the map's cloud show a plant standing within ``search_m`` of ``pos``
+    (season frame)? None where it cannot tell (no cloud, or one that does not part
+    plants from gaps)."""
     if m.look is None:
         return None
     R, t = motion
-    return m.look(R.T @ (pos - t))
+    return m.look(R.T @ (pos - t), search_m)
 
 
 # --- what the season says ------------------------------------------------------

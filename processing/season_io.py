@@ -21,12 +21,17 @@ from processing.season import (
     PRESENT_ABOVE_M,
     PRESENT_BAND_MAX_M,
     PRESENT_BAND_MIN_M,
+    PRESENT_CORE_SEED_SPACINGS,
     PRESENT_MIN_POINTS,
     PRESENT_RADIUS_SEED_SPACINGS,
     PRESENT_SEPARATION,
     DatedMap,
     SeasonError,
 )
+
+GAP_SEED_SPACINGS = 1.6  # neighbours this far apart in a row have a plant missing
+# between them (a seed spacing varies by a fifth or so; two spacings is one missing)
+MIN_GAPS = 8  # ... and this many such gaps tell what an empty place looks like
 
 DATE_RE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 
@@ -187,39 +192,62 @@ def read_maps(args: list[str], seed_spacing_m: float | None = None):
 
 def _looker(r: _Raw, xy_m: np.ndarray):
     """Is a plant standing at a place of this map (its xy_m frame)? True, False, or
-    None where the map's cloud cannot tell. The cloud is read on the first question.
+    None where the map's cloud cannot tell. ``look(p, search_m)``: the plant may
+    stand anywhere within ``search_m`` of ``p`` (its top moves as it grows and
+    leans; the season measures how far). The cloud is read on the first question.
 
-    The evidence is the count of points over the local soil within
-    PRESENT_RADIUS_SEED_SPACINGS of the place, in one of two bands: the stalk's
-    (from PRESENT_ABOVE_M to half the median plant height, within the band bounds)
-    or the whole plant's (to its tallest). Which band, and the threshold, are read
-    from the map itself: the evidence at its own plants against the evidence at the
-    empty places halfway between neighbours in a row; the band that parts them best
-    is used, with the threshold midway (geometrically); where neither parts them by
-    PRESENT_SEPARATION the cloud cannot tell. The map's plants also give the step
-    from xy_m to the cloud's x, y (a least-squares affine fit)."""
+    The evidence is the most points over the local soil, within a disc about any
+    place within the search, in one of two bands (the stalk's: from
+    PRESENT_ABOVE_M to half the median plant height, within the band bounds; or the
+    whole plant's) and with one of two discs (PRESENT_RADIUS_SEED_SPACINGS, or
+    PRESENT_CORE_SEED_SPACINGS: a tall plant's whorl, where its leaves spring from
+    the stalk, is a dense column that a leaf arching over a gap is not). Which band
+    and disc, and the threshold, are read from the map itself for that search: the
+    evidence at its own plants against the evidence at its empty places: the
+    middles of its gaps, a seed spacing from their neighbours like a lost plant's
+    place, or where it has few gaps the places halfway between neighbours in a row
+    (nearer a plant: harder); the pair that parts them best is used, with the
+    threshold midway (geometrically); where none parts them by PRESENT_SEPARATION
+    the cloud cannot tell. The map's plants also give the step from xy_m to the
+    cloud's x, y (a least-squares affine fit)."""
     a = np.column_stack([xy_m, np.ones(len(xy_m))])
     coef, *_ = np.linalg.lstsq(a, r.xy_own, rcond=None)
     units = r.units_per_m
-    radius = PRESENT_RADIUS_SEED_SPACINGS * r.seed_spacing_m * units
+    radii = [
+        f * r.seed_spacing_m * units
+        for f in (PRESENT_RADIUS_SEED_SPACINGS, PRESENT_CORE_SEED_SPACINGS)
+    ]
     med = float(np.median(r.height_m))
     stalk_top = min(max(0.5 * med, PRESENT_BAND_MIN_M), PRESENT_BAND_MAX_M)
     bands = [
         (PRESENT_ABOVE_M * units, stalk_top * units),
         (PRESENT_ABOVE_M * units, 1.2 * float(np.max(r.height_m)) * units),
     ]
-    state = {}
+    state: dict = {"rules": {}}
 
-    def evidence(q: np.ndarray, band) -> np.ndarray:
-        tree, z = state["tree"], state["z"]
+    def evidence(q: np.ndarray, band, radius: float, search: float) -> np.ndarray:
+        tree, z, xy = state["tree"], state["z"], state["xy"]
+        # the disc's centres: the place, and rings of them out to the search
+        ring = [np.zeros((1, 2))]
+        for k in range(1, int(np.ceil(search / (0.5 * radius))) + 1):
+            rr = min(k * 0.5 * radius, search)
+            n = max(6, int(np.ceil(2 * np.pi * rr / (0.5 * radius))))
+            t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+            ring.append(rr * np.column_stack([np.cos(t), np.sin(t)]))
+        centres = np.vstack(ring)
         out = np.zeros(len(q), int)
-        rings = tree.query_ball_point(q, r.seed_spacing_m * units)
-        nears = tree.query_ball_point(q, radius)
-        for i, (ring, near) in enumerate(zip(rings, nears)):
-            if len(ring) < 10 or not near:
+        soils = tree.query_ball_point(q, r.seed_spacing_m * units)
+        nears = tree.query_ball_point(q, radius + search)
+        for i, (soil, near) in enumerate(zip(soils, nears)):
+            if len(soil) < 10 or not near:
                 continue
-            dz = z[near] - np.percentile(z[ring], 10)
-            out[i] = int(np.sum((dz > band[0]) & (dz < band[1])))
+            near = np.asarray(near)
+            dz = z[near] - np.percentile(z[soil], 10)
+            pts = xy[near[(dz > band[0]) & (dz < band[1])]]
+            if not len(pts):
+                continue
+            d2 = ((pts[None, :, :] - (q[i] + centres)[:, None, :]) ** 2).sum(axis=2)
+            out[i] = int((d2 < radius**2).sum(axis=1).max())
         return out
 
     def setup() -> None:
@@ -229,6 +257,7 @@ def _looker(r: _Raw, xy_m: np.ndarray):
 
         cloud = read_cloud(r.cloud)
         state["z"] = cloud.xyz[:, 2]
+        state["xy"] = cloud.xyz[:, :2]
         state["tree"] = cKDTree(cloud.xyz[:, :2])
         mids = []
         for row in np.unique(r.row):
@@ -239,29 +268,48 @@ def _looker(r: _Raw, xy_m: np.ndarray):
             _, _, vt = np.linalg.svd(d, full_matrices=False)
             p = p[np.argsort(d @ vt[0])]
             gap = np.linalg.norm(np.diff(p, axis=0), axis=1)
+            mid = (p[1:] + p[:-1]) / 2
             keep = gap > 0.7 * r.seed_spacing_m * units  # not a double's gap
-            mids.append(((p[1:] + p[:-1]) / 2)[keep])
-        empty = np.vstack(mids) if mids else np.zeros((0, 2))
+            # a missing plant's place: a seed spacing from its neighbours
+            wide = gap > GAP_SEED_SPACINGS * r.seed_spacing_m * units
+            mids.append((mid[keep], mid[wide]))
+        halves = np.vstack([m for m, _ in mids]) if mids else np.zeros((0, 2))
+        gaps = np.vstack([g for _, g in mids]) if mids else np.zeros((0, 2))
+        # the map's own gaps are the places most like a lost plant's; where it has
+        # few, the places halfway between neighbours (nearer a plant: harder)
+        state["empty"] = gaps if len(gaps) >= MIN_GAPS else halves
+
+    def rule(search: float):
+        """(separation, band, radius, threshold) for this search, or None."""
+        key = round(search / (0.25 * radii[1]))  # searches within a quarter disc
+        if key in state["rules"]:
+            return state["rules"][key]
+        search = key * 0.25 * radii[1]
         best = None
         for band in bands:
-            pos, neg = evidence(r.xy_own, band), evidence(empty, band)
-            if len(pos) < 5 or len(neg) < 5:
-                continue
-            hi = max(float(np.percentile(pos, 20)), 1.0)
-            lo = max(float(np.percentile(neg, 80)), 1.0)
-            if best is None or hi / lo > best[0]:
-                best = (hi / lo, band, max(PRESENT_MIN_POINTS, np.sqrt(hi * lo)))
-        state["rule"] = (
+            for radius in radii:
+                pos = evidence(r.xy_own, band, radius, search)
+                neg = evidence(state["empty"], band, radius, search)
+                if len(pos) < 5 or len(neg) < 5:
+                    continue
+                hi = max(float(np.percentile(pos, 20)), 1.0)
+                lo = max(float(np.percentile(neg, 80)), 1.0)
+                if best is None or hi / lo > best[0]:
+                    t = max(PRESENT_MIN_POINTS, np.sqrt(hi * lo))
+                    best = (hi / lo, band, radius, t, search)
+        state["rules"][key] = (
             best if best is not None and best[0] >= PRESENT_SEPARATION else None
         )
+        return state["rules"][key]
 
-    def look(p: np.ndarray) -> bool | None:
+    def look(p: np.ndarray, search_m: float = 0.0) -> bool | None:
         if "tree" not in state:
             setup()
-        if state["rule"] is None:
+        got = rule(max(search_m, 0.0) * units)
+        if got is None:
             return None
-        _, band, threshold = state["rule"]
+        _, band, radius, threshold, search = got
         q = (np.append(p, 1.0) @ coef)[None, :]
-        return bool(evidence(q, band)[0] >= threshold)
+        return bool(evidence(q, band, radius, search)[0] >= threshold)
 
     return look

@@ -31,7 +31,9 @@ def _season_field(seed: int):
     return make_field(season_spec(spec))
 
 
-def _fly_season(root: Path, seed: int) -> tuple[list[str], list[tuple[Path, Path]]]:
+def _fly_season(
+    root: Path, seed: int, season: Season | None = None
+) -> tuple[list[str], list[tuple[Path, Path]]]:
     """Each date's cloud (the GPS off by up to 2 m) and its map; the map arguments
     with their dates, and (plants.csv, truth.csv) per date."""
     fld = _season_field(seed)
@@ -46,7 +48,7 @@ def _fly_season(root: Path, seed: int) -> tuple[list[str], list[tuple[Path, Path
             + off[0] / (111_320.0 * math.cos(math.radians(DEFAULT_HOME[0]))),
             DEFAULT_HOME[2],
         )
-        g = grow(fld, d)
+        g = grow(fld, d, season or Season())
         out = root / f"dap{d}"
         write_field(out, g, sample_cloud(g), home=home)
         rc = main(
@@ -92,6 +94,27 @@ def test_late_emergers_are_found_and_losses_not_invented(season):
     # a plant the last map misses is reported lost only when its cloud shows the
     # place empty (or two maps miss it); else "missing": no loss is made up
     assert lost["precision"] is None or lost["precision"] >= 0.9
+
+
+def test_losses_under_a_closed_canopy_are_reported(tmp_path):
+    """A fifth of the plants lost over the season (two seasons, 18 losses), many of
+    them between the last two dates, where the V10 cloud's leaves hide the stalks:
+    the last cloud is asked where each plant stood, within how far the season's
+    plants moved between the dates, for its whorl (a dense column the leaves over a
+    gap are not). Before, every loss of the last interval was "missing" (recall
+    50-75 %). Measured: 17 of 18 found, 2 false (94 % recall, 89 % precision)."""
+    from dataclasses import replace
+
+    true = reported = hit = 0
+    for seed in (11, 12):
+        root = tmp_path / str(seed)
+        args, dated = _fly_season(root, seed, replace(Season(), loss_rate=0.2))
+        assert main(["season", *args, "-o", str(root / "season")]) == 0
+        lost = score(root / "season", dated, PRESETS["cloud1"].seed_spacing_m)["lost"]
+        true, reported = true + lost["true"], reported + lost["reported"]
+        hit += round(lost["recall"] * lost["true"])
+    assert true >= 12
+    assert hit / true >= 0.85 and hit / reported >= 0.85
 
 
 def test_growth_rate_is_measured(season):
