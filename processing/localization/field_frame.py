@@ -23,6 +23,9 @@ MIN_POINTS = 2000
 MIN_COMB = 0.06  # a comb less clear than this is no rows
 TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
 LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
+GRID_RATIO = 0.5  # seeds at least half as far apart as the rows make a grid of
+# plants whose lines along the seeds can comb as clearly as the rows (closer, the
+# seeds' own spacing varies by more than their lines can hold)
 CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
 
@@ -70,6 +73,34 @@ def units_note(units_per_m: float, given: str) -> str:
 
 def _no_rows(rs) -> bool:
     return rs is None or len(rs.offsets) < 2 or rs.hough_contrast < MIN_COMB
+
+
+def _rows_not_seeds(rs, uv: np.ndarray, s_range, cfg: LocateConfig):
+    """``rs``, or the rows across it where ``rs`` lies along the seeds.
+
+    Where the seeds stand nearly as far apart as the rows, the plants make a grid,
+    and its lines along the seeds can make the clearer comb. The planter tells the
+    two apart: along a row the plants repeat at the seed spacing, so the comb across
+    the rows' comb measures seed / row spacing times it; across the seeds' lines,
+    row / seed spacing times it. The rows across are taken when their comb is clear
+    and their ratio is the nearer one (on a log scale)."""
+    ratio = cfg.seed_spacing_m / cfg.row_spacing_m
+    if not GRID_RATIO <= ratio < 1.0:  # seeds this much closer make no grid
+        return rs
+    other = rows.find_rows(uv, s_range, angle=rs.angle_rad + np.pi / 2)
+    if other is None or _no_rows(other):
+        return rs
+    r = other.spacing / rs.spacing
+    if abs(np.log(r * ratio)) < abs(np.log(r / ratio)):
+        log.info(
+            "rows: the comb at %.4g lies along the seeds (the one across, at %.4g, "
+            "is %.2f of it, as rows to seeds); the rows are across",
+            rs.spacing,
+            other.spacing,
+            r,
+        )
+        return other
+    return rs
 
 
 def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
@@ -129,6 +160,8 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
             # tops, over the rows; a lean that carries them off the rows only
             # blurs their comb, which must then be clear by itself
             rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+        if not _no_rows(rs):
+            rs = _rows_not_seeds(rs, uv, s_range, cfg)
         if _no_rows(rs):
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"

@@ -114,20 +114,25 @@ def find_rows(
     uv: np.ndarray,
     spacing_range: tuple[float, float],
     uv_count: np.ndarray | None = None,
+    angle: float | None = None,
 ) -> RowSet | None:
     """Find evenly spaced parallel rows in crop points ``uv`` (plane coordinates).
 
-    spacing_range bounds the row spacing in cloud units. Returns None when the points
-    show no row structure.
+    spacing_range bounds the row spacing in cloud units; ``angle`` (of the rows'
+    normal), when given, is searched about only. Returns None when the points show
+    no row structure.
     """
     centre = np.median(uv, axis=0)
     uv = uv - centre
     span = 2.2 * np.percentile(np.linalg.norm(uv, axis=1), 99.5)
     s_lo, s_hi = spacing_range
     f_lo, f_hi = 1.0 / s_hi, 1.0 / s_lo
-    coarse = np.radians(np.arange(0.0, 180.0, 1.0))
-    pw = _band_power(uv, coarse, f_lo, f_hi, span)
-    a0 = coarse[int(np.argmax(pw[:, 0]))]
+    if angle is None:
+        coarse = np.radians(np.arange(0.0, 180.0, 1.0))
+        pw = _band_power(uv, coarse, f_lo, f_hi, span)
+        a0 = coarse[int(np.argmax(pw[:, 0]))]
+    else:
+        a0 = angle
     fine = a0 + np.radians(np.arange(-1.5, 1.5001, 0.05))
     pw_f = _band_power(uv, fine, f_lo, f_hi, span)
     angle = float(fine[int(np.argmax(pw_f[:, 0]))])

@@ -284,3 +284,39 @@ def test_a_closed_v10_canopy_of_unknown_units_gives_its_map():
         spec.units_per_m,
     )
     assert score.found >= 0.9 and score.precision >= 0.9
+
+
+def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
+    """Seeds 0.71 m apart in rows 0.91 m apart (development family seed 40, ToF-like,
+    units unknown): the plants make a grid, and its lines along the seeds combed
+    clearer than the rows (the map came out turned by 90°, 88 % found). The planter's
+    ratio of seed to row spacing tells them apart."""
+    import math
+
+    from processing.cloud import PointCloud
+    from processing.localization.config import PRESETS as METHOD
+    from processing.localization.voting_method import locate
+    from sitl.field import make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_family import family_spec
+
+    spec = family_spec(40, None, 1_000_000)
+    assert 0.7 < spec.seed_spacing_m / spec.row_spacing_m < 0.9
+    sc = sample_cloud(make_field(spec))
+    cfg = METHOD["maize"].with_(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=round(spec.stalk_diameter_m[1] * 1.3, 4),
+    )
+    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    d = sc.plot_to_cloud[:3, :3] @ np.array([1.0, 0.0, 0.0])  # the rows' direction
+    true_deg = math.degrees(math.atan2(d[1], d[0]))
+    assert abs((pm.row_angle_input_deg - true_deg + 90) % 180 - 90) < 2.0
+    assert len(pm.rows) == spec.n_rows
+    score = score_map(
+        pm.plants,
+        sc.truth,
+        0.5 * spec.seed_spacing_m * spec.units_per_m,
+        spec.units_per_m,
+    )
+    assert score.found >= 0.95 and score.precision >= 0.95
