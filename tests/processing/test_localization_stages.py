@@ -152,17 +152,20 @@ def test_rows_of_alternating_density_are_still_halved():
 
 
 def test_kmeans_soil_clusters_are_the_big_low_ones():
+    rng = np.random.default_rng(1)  # its own draws, whatever ran before
     z = np.concatenate(
         [
-            RNG.normal(0, 0.005, 80_000),
-            RNG.uniform(0.05, 0.8, 20_000),
-            RNG.normal(-0.12, 0.01, 40),
+            rng.normal(0, 0.005, 80_000),
+            rng.uniform(0.05, 0.8, 20_000),
+            rng.normal(-0.12, 0.01, 40),
         ]
     )
-    hc, labels = soil.cluster_heights(z, 9, RNG)
+    hc, labels = soil.cluster_heights(z, 9, rng)
     assert len(labels) == len(z) and labels.max() < 9
     assert hc.soil[0] and not hc.soil[-1]
-    assert 0.005 <= hc.soil_top_m <= 0.06
+    # the soil's top is midway to the lowest crop cluster, whose mean k-means puts
+    # about 0.12 into crop that starts at 0.05 (so 0.06-0.065, as the draw goes)
+    assert 0.005 <= hc.soil_top_m < 0.08
 
 
 def _stalk(x, y, n=400, h=0.5, lean=(0.0, 0.0)):
