@@ -114,8 +114,17 @@ def follow(maps: list[DatedMap]) -> Season:
             regs.append(Registration(0.0, (0.0, 0.0), len(m.xy_m), len(m.xy_m)))
         else:
             known = np.array([t.position() for t in tracks])
+            # each plant's height when last found: its rank among the plants
+            # carries over to this date (tracks[i].found[max] is its last find)
+            known_h = np.array([t.found[max(t.found)][2] for t in tracks], float)
             R, t, reg = register(
-                known, ref_angle, m.xy_m, row_angle(m.xy_m, m.row), gate
+                known,
+                ref_angle,
+                m.xy_m,
+                row_angle(m.xy_m, m.row),
+                gate,
+                known_h,
+                np.asarray(m.height_m, float),
             )
             regs.append(reg)
         xy = m.xy_m @ R.T + t

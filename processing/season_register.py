@@ -16,6 +16,12 @@ import numpy as np
 SEARCH_M = 3.0  # the largest shift between two flights' maps: twice a single-
 # frequency GPS's common error (1-1.5 m) plus the plot's own placement
 VOTE_BIN_M = 0.02  # the shift vote's resolution: a stem position's error
+CANDIDATES = 16  # the vote's strongest peaks refined: the true shift and the
+# lattice's around it (a row either way, two seeds either way: 3 x 5), where a
+# map's stem error blurs them into one another
+HEIGHT_TIE = 0.8  # a motion matching this share of the best's plants is as good
+# by the pairs alone: where a map misses plants, a seed spacing off loses only the
+# rows' end plants
 
 
 @dataclass(frozen=True)
@@ -53,8 +59,10 @@ def _rot(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _vote_shift(ref: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """The shift that most pairs (ref - moved, within SEARCH_M) agree on."""
+def _vote_shifts(ref: np.ndarray, moved: np.ndarray, sep_m: float) -> list[np.ndarray]:
+    """The shifts that most pairs (ref - moved, within SEARCH_M) agree on: the vote's
+    CANDIDATES strongest peaks at least ``sep_m`` apart, strongest first."""
+    from scipy.ndimage import maximum_filter, uniform_filter
     from scipy.spatial import cKDTree
 
     tree = cKDTree(ref)
@@ -63,17 +71,27 @@ def _vote_shift(ref: np.ndarray, moved: np.ndarray) -> np.ndarray:
         if nb:
             diffs.append(ref[nb] - moved[i])
     if not diffs:
-        return np.zeros(2)
+        return [np.zeros(2)]
     d = np.concatenate(diffs)
     n = int(math.ceil(2 * SEARCH_M / VOTE_BIN_M))
     h, xe, ye = np.histogram2d(
         d[:, 0], d[:, 1], bins=n, range=[[-SEARCH_M, SEARCH_M]] * 2
     )
-    from scipy.ndimage import uniform_filter
-
     h = uniform_filter(h, size=3, mode="constant")  # a stem's error spans bins
-    i, j = np.unravel_index(np.argmax(h), h.shape)
-    return np.array([(xe[i] + xe[i + 1]) / 2, (ye[j] + ye[j + 1]) / 2])
+    size = max(3, 2 * int(sep_m / VOTE_BIN_M) + 1)
+    peak = (h == maximum_filter(h, size=size, mode="constant")) & (h > 0)
+    i, j = np.nonzero(peak)
+    order = np.argsort(h[i, j])[::-1][:CANDIDATES]
+    cx, cy = (xe[:-1] + xe[1:]) / 2, (ye[:-1] + ye[1:]) / 2
+    return [np.array([cx[i[k]], cy[j[k]]]) for k in order]
+
+
+def _rank_corr(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's correlation (0 where it cannot be told)."""
+    if len(a) < 5 or np.ptp(a) == 0 or np.ptp(b) == 0:
+        return 0.0
+    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
+    return float(np.corrcoef(ra, rb)[0, 1])
 
 
 def pairs(a: np.ndarray, b: np.ndarray, gate: float):
@@ -100,26 +118,48 @@ def register(
     xy: np.ndarray,
     angle: float,
     gate: float,
+    ref_h: np.ndarray | None = None,
+    h: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, Registration]:
-    """The rigid motion (R, t) that puts ``xy`` onto ``ref_xy``: x' = R x + t."""
-    best = None
+    """The rigid motion (R, t) that puts ``xy`` onto ``ref_xy``: x' = R x + t.
+
+    Each of the vote's strongest shifts is refined; the one matching the most
+    plants wins, unless another matching nearly as many (HEIGHT_TIE) pairs the
+    plants' heights (``ref_h``, ``h``) clearly better. A plant's vigour stays with
+    it, so a plant taller than its neighbours on one date is taller on the next;
+    a motion one seed spacing along the rows off pairs each plant with its
+    neighbour, whose height is not its own. Where a map finds few of its plants,
+    the pairs alone cannot tell the two apart (the rows' lattice repeats), the
+    heights can."""
+    found = []
     centre = xy.mean(axis=0)
     for flip in (0.0, math.pi):  # a row's direction has no sign
         theta = ref_angle - angle + flip
         R = _rot(theta)
         moved = (xy - centre) @ R.T + ref_xy.mean(axis=0)
-        t = _vote_shift(ref_xy, moved)
-        R_all, t_all = R, ref_xy.mean(axis=0) - R @ centre + t
-        for _ in range(3):  # least squares on the matched pairs
-            cur = xy @ R_all.T + t_all
-            ia, ib = pairs(ref_xy, cur, gate)
-            if len(ia) < 3:
-                break
-            R_all, t_all = _kabsch(xy[ib], ref_xy[ia])
-        ia, ib = pairs(ref_xy, xy @ R_all.T + t_all, gate)
-        if best is None or len(ia) > best[2]:
-            best = (R_all, t_all, len(ia))
-    R, t, m = best
+        for t in _vote_shifts(ref_xy, moved, gate):
+            R_all, t_all = R, ref_xy.mean(axis=0) - R @ centre + t
+            for _ in range(3):  # least squares on the matched pairs
+                cur = xy @ R_all.T + t_all
+                ia, ib = pairs(ref_xy, cur, gate)
+                if len(ia) < 3:
+                    break
+                R_all, t_all = _kabsch(xy[ib], ref_xy[ia])
+            ia, ib = pairs(ref_xy, xy @ R_all.T + t_all, gate)
+            rho = (
+                _rank_corr(ref_h[ia], h[ib])
+                if ref_h is not None and h is not None
+                else 0.0
+            )
+            found.append((len(ia), rho, R_all, t_all))
+    best = max(found, key=lambda f: f[0])
+    close = [f for f in found if f[0] >= HEIGHT_TIE * best[0] and f[0] >= 5]
+    if close:
+        tall = max(close, key=lambda f: f[1])
+        # clearly better: by two standard errors of a correlation over its pairs
+        if tall[1] - best[1] > 2.0 / math.sqrt(tall[0]):
+            best = tall
+    m, _, R, t = best
     deg = math.degrees(math.atan2(R[1, 0], R[0, 0]))
     return (
         R,

@@ -184,6 +184,49 @@ def test_register_recovers_a_turn_and_a_shift():
     assert reg.matched >= 0.95 * keep.sum()
 
 
+def _two_sparse_maps(rng, recall=0.6, stem_m=0.02):
+    """Two dates' maps of one regularly planted plot (seeds 18 cm apart, 1 cm SD)
+    that each find ``recall`` of the plants, to ``stem_m``, with each plant's
+    height its own vigour times the date's (a video's maps: about 60 % found)."""
+    x = np.cumsum(rng.normal(0.18, 0.01, (5, 40)), axis=1)
+    truth = np.column_stack([x.ravel(), np.repeat(np.arange(5) * 0.76, 40)])
+    rows = np.repeat(np.arange(5), 40)
+    vigour = rng.normal(1.0, 0.12, len(truth))
+    out = []
+    for h0 in (0.55, 0.8):  # V7, then V8
+        keep = rng.random(len(truth)) < recall
+        xy = truth[keep] + rng.normal(0, stem_m, (keep.sum(), 2))
+        h = h0 * vigour[keep] + rng.normal(0, 0.05, keep.sum())
+        out.append((xy, rows[keep], h))
+    return out
+
+
+def test_register_sparse_maps_not_a_seed_off():
+    """Where each map finds 60 % of the plants, the rows' lattice repeats every seed
+    spacing and the pairs alone match about as many plants one seed off as at the
+    true shift (the code before took a seed or more off in 43 of 60 such draws);
+    the plants' heights, each plant's own vigour on both dates, tell them apart."""
+    from processing.season_register import row_angle
+
+    off = 0
+    for trial in range(20):
+        rng = np.random.default_rng(100 + trial)
+        (a, ra, ha), (b, rb, hb) = _two_sparse_maps(rng)
+        theta = rng.uniform(-0.03, 0.03)
+        shift = rng.normal(0, 1.0, 2)
+        shift *= min(1.0, 2.0 / np.linalg.norm(shift))  # a GPS off by up to 2 m
+        R = np.array(
+            [[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]]
+        )
+        moved = b @ R.T + shift
+        R2, t2, _ = register(
+            a, row_angle(a, ra), moved, row_angle(moved, rb), 0.09, ha, hb
+        )
+        back = moved @ R2.T + t2
+        off += np.median(np.linalg.norm(back - b, axis=1)) > 0.05
+    assert off <= 1
+
+
 def test_the_simulated_season_keeps_ids_and_grows():
     fld = _season_field(4)
     st = stories(fld)
