@@ -185,11 +185,16 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
         last_seen = max([last] + [k for k, seen in looks.items() if seen])
         after = [k for k in looks if k > last_seen]
         gone = len(after) >= 2 or any(looks[k] is False for k in after)
+        # and the same before its first find: not yet there where a cloud shows
+        # the place empty, or two maps or more miss it; one map's miss that its
+        # cloud cannot tell from a plant not yet up is "missing"
+        before = [k for k in looks if k < first and not looks[k]]
+        late = len(before) >= 2 or any(looks[k] is False for k in before)
         for k, seen in looks.items():
             if seen or first < k < last_seen:
                 s = "missed"  # standing there: the map missed it
             elif k < first:
-                s = "not_emerged"
+                s = "not_emerged" if late else "missing"
             else:
                 s = "lost" if gone else "missing"
             status[tr.season_id, k] = s

@@ -91,7 +91,11 @@ def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
     sc = score(season, dated, 0.18, offset_search_m=2.5)  # each flight's GPS error
     print(json.dumps(sc))
     assert sc["pairs"] >= 20  # true plants both maps found
+    # a plant the first map missed is no late emerger unless that map's cloud shows
+    # its place empty: these clouds cannot tell (their plants and gaps do not part),
+    # and before, every plant the first map missed was reported late (12, none true)
+    assert sc["late"]["reported"] <= sc["late"]["true"] + 3
     # how many of them keep one season id is printed, not held to a floor: on these
     # maps (about 60 % of the plants, each at its top) it was 74 % in one run and 6 %
     # in the next, where the second map was registered a seed spacing along the rows
-    # off (docs/season.md: the season's open problem on video maps)
+    # off; since the plants' heights take part in the registration, 85 % (one run)
