@@ -227,6 +227,26 @@ def test_evaluate_counts_a_double_once_and_matches_one_to_one():
     assert abs(sc.stem_error_mean_cm - (1 + np.hypot(2, 1)) / 2) < 1e-2
 
 
+def _locate_with_planter(sc, spec):
+    """The voting method on a sampled cloud, with the planter's values as a user
+    gives them (the plot's spacings, 1.3 x the upper stalk diameter)."""
+    from processing.cloud import PointCloud
+    from processing.localization.config import PRESETS as METHOD
+    from processing.localization.voting_method import locate
+
+    cfg = METHOD["maize"].with_(
+        row_spacing_m=spec.row_spacing_m,
+        seed_spacing_m=spec.seed_spacing_m,
+        stalk_diameter_m=round(spec.stalk_diameter_m[1] * 1.3, 4),
+    )
+    return locate(PointCloud(sc.xyz, sc.rgb), cfg)
+
+
+def _score(pm, sc, spec):
+    gate = 0.5 * spec.seed_spacing_m * spec.units_per_m  # half the seed spacing
+    return score_map(pm.plants, sc.truth, gate, spec.units_per_m)
+
+
 def test_three_rows_of_seedlings_keep_their_spacing():
     """Three rows of 7 cm seedlings on tillage ridges, dimensionless: the comb is
     clearest at half the row spacing, its lines between the rows carry no crop, so
@@ -234,9 +254,6 @@ def test_three_rows_of_seedlings_keep_their_spacing():
     half before)."""
     import numpy as np
 
-    from processing.cloud import PointCloud
-    from processing.localization.config import PRESETS as METHOD
-    from processing.localization.voting_method import locate
     from sitl.field import make_field
     from sitl.field_cloud import sample_cloud
     from sitl.field_family import family_spec
@@ -244,12 +261,7 @@ def test_three_rows_of_seedlings_keep_their_spacing():
     spec = family_spec(0, "sfm", 600_000)
     assert spec.n_rows == 3 and spec.height_m[1] < 0.1
     sc = sample_cloud(make_field(spec))
-    cfg = METHOD["maize"].with_(
-        row_spacing_m=spec.row_spacing_m,
-        seed_spacing_m=spec.seed_spacing_m,
-        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
-    )
-    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    pm = _locate_with_planter(sc, spec)
     assert len(pm.rows) == 3
     # the scale from the tops' comb: each leaning top blurs it a little
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
@@ -261,9 +273,6 @@ def test_a_closed_v10_canopy_of_unknown_units_gives_its_map():
     rows, a 250 k-point cloud of unknown units: neither all the crop's points nor
     its lower half show the rows (the comb of all is at twice the spacing, 0.06
     clear); the plants' tops do. The map was refused before ("no crop rows")."""
-    from processing.cloud import PointCloud
-    from processing.localization.config import PRESETS as METHOD
-    from processing.localization.voting_method import locate
     from sitl.field import PRESETS, make_field
     from sitl.field_cloud import sample_cloud
     from sitl.season import grow, season_spec
@@ -271,21 +280,11 @@ def test_a_closed_v10_canopy_of_unknown_units_gives_its_map():
     spec = PRESETS["cloud1"].with_(seed=16, n_points=250_000)
     fld = grow(make_field(season_spec(spec)), 50)
     sc = sample_cloud(fld)
-    cfg = METHOD["maize"].with_(
-        row_spacing_m=spec.row_spacing_m,
-        seed_spacing_m=spec.seed_spacing_m,
-        stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
-    )
-    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    pm = _locate_with_planter(sc, spec)
     assert len(pm.rows) == spec.n_rows
     # the scale from the tops' comb: each leaning top blurs it a little
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
-    score = score_map(
-        pm.plants,
-        sc.truth,
-        0.5 * spec.seed_spacing_m * spec.units_per_m,
-        spec.units_per_m,
-    )
+    score = _score(pm, sc, spec)
     assert score.found >= 0.9 and score.precision >= 0.9
 
 
@@ -296,9 +295,6 @@ def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
     ratio of seed to row spacing tells them apart."""
     import math
 
-    from processing.cloud import PointCloud
-    from processing.localization.config import PRESETS as METHOD
-    from processing.localization.voting_method import locate
     from sitl.field import make_field
     from sitl.field_cloud import sample_cloud
     from sitl.field_family import family_spec
@@ -306,20 +302,10 @@ def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
     spec = family_spec(40, None, 1_000_000)
     assert 0.7 < spec.seed_spacing_m / spec.row_spacing_m < 0.9
     sc = sample_cloud(make_field(spec))
-    cfg = METHOD["maize"].with_(
-        row_spacing_m=spec.row_spacing_m,
-        seed_spacing_m=spec.seed_spacing_m,
-        stalk_diameter_m=round(spec.stalk_diameter_m[1] * 1.3, 4),
-    )
-    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    pm = _locate_with_planter(sc, spec)
     d = sc.plot_to_cloud[:3, :3] @ np.array([1.0, 0.0, 0.0])  # the rows' direction
     true_deg = math.degrees(math.atan2(d[1], d[0]))
     assert abs((pm.row_angle_input_deg - true_deg + 90) % 180 - 90) < 2.0
     assert len(pm.rows) == spec.n_rows
-    score = score_map(
-        pm.plants,
-        sc.truth,
-        0.5 * spec.seed_spacing_m * spec.units_per_m,
-        spec.units_per_m,
-    )
+    score = _score(pm, sc, spec)
     assert score.found >= 0.95 and score.precision >= 0.95
