@@ -98,4 +98,4 @@ def test_two_flights_of_one_plot_make_its_season(sitl_vehicle, tmp_path):
     # how many of them keep one season id is printed, not held to a floor: on these
     # maps (about 60 % of the plants, each at its top) it was 74 % in one run and 6 %
     # in the next, where the second map was registered a seed spacing along the rows
-    # off; since the plants' heights take part in the registration, 85 % (one run)
+    # off; since the plants' heights take part in the registration, 85 % and 86 %
