@@ -225,8 +225,25 @@ def _looker(r: _Raw, xy_m: np.ndarray):
     ]
     state: dict = {"rules": {}}
 
-    def evidence(q: np.ndarray, band, radius: float, search: float) -> np.ndarray:
+    def gather(q: np.ndarray, reach: float) -> list:
+        """Per place: the cloud's points within ``reach`` (x, y) and their heights
+        over the local soil; None where the soil about it is not seen."""
         tree, z, xy = state["tree"], state["z"], state["xy"]
+        soils = tree.query_ball_point(q, r.seed_spacing_m * units)
+        nears = tree.query_ball_point(q, reach)
+        out = []
+        for soil, near in zip(soils, nears):
+            if len(soil) < 10 or not near:
+                out.append(None)
+                continue
+            near = np.asarray(near)
+            out.append((xy[near], z[near] - np.percentile(z[soil], 10)))
+        return out
+
+    def evidence(q: np.ndarray, got: list, band, radius: float, search: float):
+        """The most points in ``band`` within ``radius`` of any place within
+        ``search`` of each of ``q`` (``got``: gather(q, reach), reach >= radius +
+        search)."""
         # the disc's centres: the place, and rings of them out to the search
         ring = [np.zeros((1, 2))]
         for k in range(1, int(np.ceil(search / (0.5 * radius))) + 1):
@@ -236,14 +253,10 @@ def _looker(r: _Raw, xy_m: np.ndarray):
             ring.append(rr * np.column_stack([np.cos(t), np.sin(t)]))
         centres = np.vstack(ring)
         out = np.zeros(len(q), int)
-        soils = tree.query_ball_point(q, r.seed_spacing_m * units)
-        nears = tree.query_ball_point(q, radius + search)
-        for i, (soil, near) in enumerate(zip(soils, nears)):
-            if len(soil) < 10 or not near:
+        for i, g in enumerate(got):
+            if g is None:
                 continue
-            near = np.asarray(near)
-            dz = z[near] - np.percentile(z[soil], 10)
-            pts = xy[near[(dz > band[0]) & (dz < band[1])]]
+            pts = g[0][(g[1] > band[0]) & (g[1] < band[1])]
             if not len(pts):
                 continue
             d2 = ((pts[None, :, :] - (q[i] + centres)[:, None, :]) ** 2).sum(axis=2)
@@ -286,10 +299,14 @@ def _looker(r: _Raw, xy_m: np.ndarray):
             return state["rules"][key]
         search = key * 0.25 * radii[1]
         best = None
+        empty = state["empty"]
+        # the points about each place are gathered once, for the widest disc
+        got_pos = gather(r.xy_own, max(radii) + search)
+        got_neg = gather(empty, max(radii) + search)
         for band in bands:
             for radius in radii:
-                pos = evidence(r.xy_own, band, radius, search)
-                neg = evidence(state["empty"], band, radius, search)
+                pos = evidence(r.xy_own, got_pos, band, radius, search)
+                neg = evidence(empty, got_neg, band, radius, search)
                 if len(pos) < 5 or len(neg) < 5:
                     continue
                 hi = max(float(np.percentile(pos, 20)), 1.0)
@@ -305,11 +322,12 @@ def _looker(r: _Raw, xy_m: np.ndarray):
     def look(p: np.ndarray, search_m: float = 0.0) -> bool | None:
         if "tree" not in state:
             setup()
-        got = rule(max(search_m, 0.0) * units)
-        if got is None:
+        chosen = rule(max(search_m, 0.0) * units)
+        if chosen is None:
             return None
-        _, band, radius, threshold, search = got
+        _, band, radius, threshold, search = chosen
         q = (np.append(p, 1.0) @ coef)[None, :]
-        return bool(evidence(q, band, radius, search)[0] >= threshold)
+        got = gather(q, radius + search)
+        return bool(evidence(q, got, band, radius, search)[0] >= threshold)
 
     return look

@@ -88,10 +88,11 @@ def _vote_shifts(ref: np.ndarray, moved: np.ndarray, sep_m: float) -> list[np.nd
 
 def _rank_corr(a: np.ndarray, b: np.ndarray) -> float:
     """Spearman's correlation (0 where it cannot be told)."""
+    from scipy.stats import spearmanr
+
     if len(a) < 5 or np.ptp(a) == 0 or np.ptp(b) == 0:
         return 0.0
-    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
-    return float(np.corrcoef(ra, rb)[0, 1])
+    return float(spearmanr(a, b).statistic)
 
 
 def pairs(a: np.ndarray, b: np.ndarray, gate: float):
