@@ -149,16 +149,17 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
         # and the plants' tops, where the plants are short enough for their tops to
         # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
         # of the spacing) and the leaves between rows do not: a video's cloud from
-        # the air, with the stalks hidden, shows its rows there and nowhere else
+        # the air, with the stalks hidden, shows its rows there and nowhere else.
+        # And, whatever their height, last before refusing: a closed canopy (or
+        # one of unknown units) whose leaves meet between the rows still holds its
+        # plants' whorls, the tops, over the rows; a lean that carries them off
+        # the rows only blurs their comb, which must then be clear by itself
         canopy = np.percentile(hk, 95)
         spacing = (s_range[0] + s_range[1]) / 2
-        if cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7:
-            rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
-        elif _no_rows(rs):
-            # last, before refusing: a closed canopy (or one of unknown units) whose
-            # leaves meet between the rows still holds its plants' whorls, the
-            # tops, over the rows; a lean that carries them off the rows only
-            # blurs their comb, which must then be clear by itself
+        short = (
+            cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7
+        )
+        if short or _no_rows(rs):
             rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
         if not _no_rows(rs):
             rs = _rows_not_seeds(rs, uv, s_range, cfg)
