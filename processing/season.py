@@ -23,6 +23,7 @@ are at the bottom.
 from __future__ import annotations
 
 import datetime as dt
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,15 @@ PRESENT_BAND_MAX_M = 0.15
 PRESENT_RADIUS_SEED_SPACINGS = 0.25  # ... within this of the plant's place
 PRESENT_CORE_SEED_SPACINGS = 0.1  # ... or within this: a tall plant's whorl (its
 # leaves' sheaths about the stalk, a few cm across) rather than its leaves
+PRESENT_COLUMN_BIN_M = 0.02  # ... or the heights its points fill, in bins this
+# tall: a stalk seen from the side fills every bin up its band, a leaf crossing a
+# disc over a gap one or two (its thickness and the cloud's noise, a cm or two)
+PRESENT_COLUMN_TOP_M = 0.3  # ... the stalk's lowest 30 cm: its first internodes,
+# bare once a maize plant is past V8 (its lowest leaves die and drop) and under
+# the arch of its own and its neighbours' leaves
+EDGE_SEED_SPACINGS = 1.5  # a map covers this far beyond its outer plants: a plant
+# lost at a row's end stood a seed spacing beyond the last one, give or take its
+# seeding deviation (its cloud, where there is one, says whether it stands)
 DRIFT_PCT = 90  # a plant is looked for within this percentile of how far the
 # season's plants moved between the two dates (their tops move as they grow and
 # lean, and each map places them to a cm or two)
@@ -162,7 +172,7 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
     on a date after it, or when two maps or more miss it (two misses of one plant
     are as rare as a map's miss rate squared); one map's miss that its cloud cannot
     tell from a loss is "missing"."""
-    hull = [_extent(xy, spacing) for xy in placed]
+    hull = [_extent(xy, m.row, spacing) for xy, m in zip(placed, maps)]
     n = len(maps)
     drift = _drifts(tracks, n)
     status = {}
@@ -201,16 +211,18 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
     return status
 
 
-def _extent(xy: np.ndarray, spacing: float):
-    """Is a point within the map's plants (its rectangle along the rows, grown by
-    a seed spacing)?"""
+def _extent(xy: np.ndarray, row: np.ndarray, spacing: float):
+    """Is a point within the map's plants (their rectangle along the rows, grown by
+    EDGE_SEED_SPACINGS)?"""
     if len(xy) < 3:
         return lambda p: False
     c = xy.mean(axis=0)
-    _, _, vt = np.linalg.svd(xy - c, full_matrices=False)
-    uv = (xy - c) @ vt.T
-    lo, hi = uv.min(axis=0) - spacing, uv.max(axis=0) + spacing
-    return lambda p: bool(np.all((lo <= (p - c) @ vt.T) & ((p - c) @ vt.T <= hi)))
+    a = row_angle(xy, row)
+    axes = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+    uv = (xy - c) @ axes.T
+    grow = EDGE_SEED_SPACINGS * spacing
+    lo, hi = uv.min(axis=0) - grow, uv.max(axis=0) + grow
+    return lambda p: bool(np.all((lo <= (p - c) @ axes.T) & ((p - c) @ axes.T <= hi)))
 
 
 def _drifts(tracks, n: int) -> np.ndarray:

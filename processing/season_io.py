@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import datetime as dt
+import itertools
 import json
 import re
 from dataclasses import dataclass
@@ -21,6 +22,8 @@ from processing.season import (
     PRESENT_ABOVE_M,
     PRESENT_BAND_MAX_M,
     PRESENT_BAND_MIN_M,
+    PRESENT_COLUMN_BIN_M,
+    PRESENT_COLUMN_TOP_M,
     PRESENT_CORE_SEED_SPACINGS,
     PRESENT_MIN_POINTS,
     PRESENT_RADIUS_SEED_SPACINGS,
@@ -196,18 +199,21 @@ def _looker(r: _Raw, xy_m: np.ndarray):
     stand anywhere within ``search_m`` of ``p`` (its top moves as it grows and
     leans; the season measures how far). The cloud is read on the first question.
 
-    The evidence is the most points over the local soil, within a disc about any
-    place within the search, in one of two bands (the stalk's: from
-    PRESENT_ABOVE_M to half the median plant height, within the band bounds; or the
-    whole plant's) and with one of two discs (PRESENT_RADIUS_SEED_SPACINGS, or
-    PRESENT_CORE_SEED_SPACINGS: a tall plant's whorl, where its leaves spring from
-    the stalk, is a dense column that a leaf arching over a gap is not). Which band
-    and disc, and the threshold, are read from the map itself for that search: the
-    evidence at its own plants against the evidence at its empty places: the
-    middles of its gaps, a seed spacing from their neighbours like a lost plant's
-    place, or where it has few gaps the places halfway between neighbours in a row
-    (nearer a plant: harder); the pair that parts them best is used, with the
-    threshold midway (geometrically); where none parts them by PRESENT_SEPARATION
+    The evidence is read within a disc about any place within the search: the
+    most points over the local soil in a band of heights (the stalk's: from
+    PRESENT_ABOVE_M to half the median plant height, within the band bounds; the
+    stalk's base, to PRESENT_COLUMN_TOP_M; the plant's lower half; or the whole
+    plant), or the most bins of height those points fill (a stalk is a column that
+    fills every bin up its band; a leaf arching over a gap fills one or two). The
+    disc is PRESENT_RADIUS_SEED_SPACINGS across or PRESENT_CORE_SEED_SPACINGS (a
+    tall plant's whorl, where its leaves spring from the stalk, or its stalk).
+    Which kind, band and disc, and the threshold, are read from the map itself for
+    that search: the evidence at its own plants against the evidence at its empty
+    places: the middles of its gaps, a seed spacing from their neighbours like a
+    lost plant's place, or where it has few gaps the places halfway between
+    neighbours in a row (nearer a plant: harder); the one that parts them best is
+    used, with the threshold midway (geometrically); where none parts them by
+    PRESENT_SEPARATION (or the cloud does not see the soil about the place)
     the cloud cannot tell. The map's plants also give the step from xy_m to the
     cloud's x, y (a least-squares affine fit)."""
     a = np.column_stack([xy_m, np.ones(len(xy_m))])
@@ -219,10 +225,16 @@ def _looker(r: _Raw, xy_m: np.ndarray):
     ]
     med = float(np.median(r.height_m))
     stalk_top = min(max(0.5 * med, PRESENT_BAND_MIN_M), PRESENT_BAND_MAX_M)
-    bands = [
-        (PRESENT_ABOVE_M * units, stalk_top * units),
-        (PRESENT_ABOVE_M * units, 1.2 * float(np.max(r.height_m)) * units),
-    ]
+    lower_half = max(0.5 * med, PRESENT_BAND_MIN_M)  # a tall plant's stalk under
+    # its leaves: a column, where the leaves' points are bunched at a few heights
+    tops = {
+        stalk_top,
+        min(lower_half, PRESENT_COLUMN_TOP_M),
+        lower_half,
+        1.2 * float(np.max(r.height_m)),
+    }
+    bands = [(PRESENT_ABOVE_M * units, top * units) for top in sorted(tops)]
+    column_bin = PRESENT_COLUMN_BIN_M * units
     state: dict = {"rules": {}}
 
     def gather(q: np.ndarray, reach: float) -> list:
@@ -240,10 +252,11 @@ def _looker(r: _Raw, xy_m: np.ndarray):
             out.append((xy[near], z[near] - np.percentile(z[soil], 10)))
         return out
 
-    def evidence(q: np.ndarray, got: list, band, radius: float, search: float):
-        """The most points in ``band`` within ``radius`` of any place within
-        ``search`` of each of ``q`` (``got``: gather(q, reach), reach >= radius +
-        search)."""
+    def evidence(q: np.ndarray, got: list, band, radius: float, search: float, kind):
+        """The most evidence within ``radius`` of any place within ``search`` of
+        each of ``q`` (``got``: gather(q, reach), reach >= radius + search): its
+        points in ``band`` (kind "points"), or the PRESENT_COLUMN_BIN_M bins of
+        height in ``band`` that they fill (kind "column": a stalk)."""
         # the disc's centres: the place, and rings of them out to the search
         ring = [np.zeros((1, 2))]
         for k in range(1, int(np.ceil(search / (0.5 * radius))) + 1):
@@ -256,11 +269,19 @@ def _looker(r: _Raw, xy_m: np.ndarray):
         for i, g in enumerate(got):
             if g is None:
                 continue
-            pts = g[0][(g[1] > band[0]) & (g[1] < band[1])]
+            inband = (g[1] > band[0]) & (g[1] < band[1])
+            pts = g[0][inband]
             if not len(pts):
                 continue
             d2 = ((pts[None, :, :] - (q[i] + centres)[:, None, :]) ** 2).sum(axis=2)
-            out[i] = int((d2 < radius**2).sum(axis=1).max())
+            inside = d2 < radius**2
+            if kind == "points":
+                out[i] = int(inside.sum(axis=1).max())
+            else:
+                b = np.floor((g[1][inband] - band[0]) / column_bin).astype(int)
+                onehot = np.zeros((len(b), int(b.max()) + 1), bool)
+                onehot[np.arange(len(b)), b] = True
+                out[i] = int(((inside.astype(np.int32) @ onehot) > 0).sum(axis=1).max())
         return out
 
     def setup() -> None:
@@ -293,7 +314,8 @@ def _looker(r: _Raw, xy_m: np.ndarray):
         state["empty"] = gaps if len(gaps) >= MIN_GAPS else halves
 
     def rule(search: float):
-        """(separation, band, radius, threshold) for this search, or None."""
+        """(separation, band, radius, threshold, search, kind) for this search, or
+        None."""
         key = round(search / (0.25 * radii[1]))  # searches within a quarter disc
         if key in state["rules"]:
             return state["rules"][key]
@@ -303,17 +325,17 @@ def _looker(r: _Raw, xy_m: np.ndarray):
         # the points about each place are gathered once, for the widest disc
         got_pos = gather(r.xy_own, max(radii) + search)
         got_neg = gather(empty, max(radii) + search)
-        for band in bands:
-            for radius in radii:
-                pos = evidence(r.xy_own, got_pos, band, radius, search)
-                neg = evidence(empty, got_neg, band, radius, search)
-                if len(pos) < 5 or len(neg) < 5:
-                    continue
-                hi = max(float(np.percentile(pos, 20)), 1.0)
-                lo = max(float(np.percentile(neg, 80)), 1.0)
-                if best is None or hi / lo > best[0]:
-                    t = max(PRESENT_MIN_POINTS, np.sqrt(hi * lo))
-                    best = (hi / lo, band, radius, t, search)
+        kinds = itertools.product(("points", "column"), bands, radii)
+        for kind, band, radius in kinds:
+            pos = evidence(r.xy_own, got_pos, band, radius, search, kind)
+            neg = evidence(empty, got_neg, band, radius, search, kind)
+            if len(pos) < 5 or len(neg) < 5:
+                continue
+            hi = max(float(np.percentile(pos, 20)), 1.0)
+            lo = max(float(np.percentile(neg, 80)), 1.0)
+            if best is None or hi / lo > best[0]:
+                t = max(PRESENT_MIN_POINTS, np.sqrt(hi * lo))
+                best = (hi / lo, band, radius, t, search, kind)
         state["rules"][key] = (
             best if best is not None and best[0] >= PRESENT_SEPARATION else None
         )
@@ -325,9 +347,11 @@ def _looker(r: _Raw, xy_m: np.ndarray):
         chosen = rule(max(search_m, 0.0) * units)
         if chosen is None:
             return None
-        _, band, radius, threshold, search = chosen
+        _, band, radius, threshold, search, kind = chosen
         q = (np.append(p, 1.0) @ coef)[None, :]
         got = gather(q, radius + search)
-        return bool(evidence(q, got, band, radius, search)[0] >= threshold)
+        if got[0] is None:
+            return None  # the cloud does not see the soil there
+        return bool(evidence(q, got, band, radius, search, kind)[0] >= threshold)
 
     return look

@@ -100,9 +100,10 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
     """A fifth of the plants lost over the season (two seasons, 18 losses), many of
     them between the last two dates, where the V10 cloud's leaves hide the stalks:
     the last cloud is asked where each plant stood, within how far the season's
-    plants moved between the dates, for its whorl (a dense column the leaves over a
-    gap are not). Before, every loss of the last interval was "missing" (recall
-    50-75 %). Measured: 17 of 18 found, 2 false (94 % recall, 89 % precision)."""
+    plants moved between the dates, for its stalk (a column of points the leaves
+    over a gap are not). Before, every loss of the last interval was "missing"
+    (recall 50-75 %). Measured: 17 of 18 found, none false (94 % recall, 100 %
+    precision; by points alone, 2 false)."""
     from dataclasses import replace
 
     true = reported = hit = 0
@@ -114,7 +115,100 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
         true, reported = true + lost["true"], reported + lost["reported"]
         hit += round(lost["recall"] * lost["true"])
     assert true >= 12
-    assert hit / true >= 0.85 and hit / reported >= 0.85
+    assert hit / true >= 0.9 and hit / reported >= 0.9
+
+
+def test_a_stalk_under_leaves_is_told_from_a_gap(tmp_path):
+    """A V10-like cloud: every place, plant or gap, is under patches of leaf at
+    every height down to the soil, so a disc at a gap holds as many points as one
+    on a stalk; but a stalk fills every few cm of height up its base and a leaf one
+    or two. Each plant's place is seen standing and each gap's seen empty."""
+    import datetime as dt
+
+    from processing.cloud import PointCloud
+    from processing.cloud_io import write_cloud
+    from processing.season_io import _looker, _Raw
+
+    rng = np.random.default_rng(5)
+    spacing, rows = 0.18, 4
+    places = np.array(
+        [(i * spacing, j * 0.76) for j in range(rows) for i in range(14)], float
+    )
+    gone = (np.arange(len(places)) % 5) == 2  # a fifth lost, none side by side
+    plants, gaps = places[~gone], places[gone]
+    lo, hi = places.min(axis=0) - 0.3, places.max(axis=0) + 0.3
+    soil = np.column_stack(
+        [rng.uniform(lo, hi, (40_000, 2)), rng.normal(0, 0.004, 40_000)]
+    )
+    stalks = np.vstack(
+        [
+            np.column_stack(
+                [p + rng.normal(0, 0.004, (80, 2)), rng.uniform(0.02, 1.0, 80)]
+            )
+            for p in plants
+        ]
+    )
+    # leaf patches (5 cm across, each at one height) over the whole plot
+    centres = rng.uniform(lo, hi, (6000, 2))
+    heights = rng.uniform(0.04, 1.1, 6000)
+    leaves = np.vstack(
+        [
+            np.column_stack(
+                [
+                    c + rng.uniform(-0.025, 0.025, (160, 2)),
+                    h + rng.normal(0, 0.003, 160),
+                ]
+            )
+            for c, h in zip(centres, heights)
+        ]
+    )
+    cloud = write_cloud(
+        tmp_path / "cloud.ply", PointCloud(np.vstack([soil, stalks, leaves]))
+    )
+    raw = _Raw(
+        dt.date(2026, 6, 20),
+        "v10",
+        None,
+        plants,
+        np.full(len(plants), 1.0),
+        np.round(plants[:, 1] / 0.76).astype(int),
+        np.arange(len(plants)),
+        1.0,
+        spacing,
+        cloud,
+    )
+    look = _looker(raw, plants)
+    search = 0.02  # the plants moved a couple of cm between the dates
+    assert all(look(p + rng.normal(0, 0.01, 2), search) is True for p in plants)
+    assert all(look(p + rng.normal(0, 0.01, 2), search) is False for p in gaps)
+
+
+def test_a_map_covers_its_rows_ends_on_a_square_plot():
+    """A square plot's plants have no long axis: the map's extent is taken along
+    its rows, so a plant lost at a corner row's end (a seed spacing beyond the last
+    one) is within it, and a place three spacings beyond is not."""
+    from processing.season import _extent
+
+    spacing, a = 0.18, math.radians(30)
+    along, across = (
+        np.array([math.cos(a), math.sin(a)]),
+        np.array([-math.sin(a), math.cos(a)]),
+    )
+    n_rows, n_seeds = 4, 17  # 2.9 m by 2.3 m
+    xy = np.array(
+        [
+            i * spacing * along + j * 0.76 * across
+            for j in range(n_rows)
+            for i in range(n_seeds)
+        ]
+    )
+    row = np.repeat(np.arange(n_rows), n_seeds)
+    inside = _extent(xy, row, spacing)
+    end = xy[n_seeds - 1]  # the last plant of the first row, at a corner
+    assert inside(end + 1.1 * spacing * along)
+    assert inside(xy[0] - 1.1 * spacing * along)
+    assert not inside(end + 3 * spacing * along)
+    assert not inside(end - 0.76 * across)  # where a row before the first would be
 
 
 def test_growth_rate_is_measured(season):
