@@ -96,21 +96,47 @@ def _rank_corr(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def pairs(a: np.ndarray, b: np.ndarray, gate: float):
-    """One-to-one pairs of ``a`` and ``b`` nearer than ``gate`` (Hungarian)."""
+    """One-to-one pairs of ``a`` and ``b`` nearer than ``gate``: the most pairs,
+    then the least distance (Hungarian, on each cluster of plants within the gate
+    of each other; a plant with one candidate that has no other is paired as it
+    is)."""
     from scipy.optimize import linear_sum_assignment
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
+    none = np.zeros(0, int), np.zeros(0, int)
     if not len(a) or not len(b):
-        return np.zeros(0, int), np.zeros(0, int)
+        return none
     d = cKDTree(a).sparse_distance_matrix(cKDTree(b), gate, output_type="coo_matrix")
     if d.nnz == 0:
-        return np.zeros(0, int), np.zeros(0, int)
+        return none
+    na = len(a)
+    graph = coo_matrix(
+        (np.ones(d.nnz), (d.row, na + d.col)), shape=(na + len(b), na + len(b))
+    )
+    _, label = connected_components(graph, directed=False)
+    comp = label[d.row]
+    edges = np.bincount(comp)
+    single = edges[comp] == 1
+    ia, ib = [d.row[single]], [d.col[single]]
+    rest = np.flatnonzero(~single)
+    rest = rest[np.argsort(comp[rest], kind="stable")]  # each cluster's edges
     big = 1e6
-    cost = np.full((len(a), len(b)), big)
-    cost[d.row, d.col] = d.data
-    ia, ib = linear_sum_assignment(cost)
-    ok = cost[ia, ib] < big
-    return ia[ok], ib[ok]
+    for idx in np.split(rest, np.flatnonzero(np.diff(comp[rest])) + 1):
+        if not len(idx):
+            continue
+        ra, ua = np.unique(d.row[idx], return_inverse=True)
+        rb, ub = np.unique(d.col[idx], return_inverse=True)
+        cost = np.full((len(ra), len(rb)), big)
+        cost[ua, ub] = d.data[idx]
+        r, c = linear_sum_assignment(cost)
+        ok = cost[r, c] < big
+        ia.append(ra[r[ok]])
+        ib.append(rb[c[ok]])
+    ia, ib = np.concatenate(ia), np.concatenate(ib)
+    order = np.argsort(ia)
+    return ia[order], ib[order]
 
 
 def register(

@@ -250,6 +250,34 @@ def test_the_season_files(season):
     assert (out / "season.png").stat().st_size > 20_000
 
 
+def test_pairs_are_the_hungarian_optimum():
+    """Pairs solved cluster by cluster: as many pairs, and as short in all, as one
+    assignment over every plant (the most pairs, then the least distance)."""
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    from processing.season_register import pairs
+
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        n, m = rng.integers(1, 60, 2)
+        k = min(m // 2, n)
+        a = rng.uniform(0, 1.5, (n, 2))
+        b = np.vstack(
+            [a[:k] + rng.normal(0, 0.03, (k, 2)), rng.uniform(0, 1.5, (m - k, 2))]
+        )
+        gate = rng.uniform(0.03, 0.4)
+        d = cdist(a, b)
+        cost = np.where(d < gate, d, 1e6)
+        r, c = linear_sum_assignment(cost)
+        ok = cost[r, c] < 1e6
+        ia, ib = pairs(a, b, gate)
+        assert len(set(ia)) == len(ia) and len(set(ib)) == len(ib)
+        assert (d[ia, ib] < gate).all()
+        assert len(ia) == ok.sum()
+        assert d[ia, ib].sum() == pytest.approx(d[r[ok], c[ok]].sum(), abs=1e-9)
+
+
 def test_register_recovers_a_turn_and_a_shift():
     rng = np.random.default_rng(3)
     rows = np.repeat(np.arange(5) * 0.76, 30)
