@@ -91,11 +91,13 @@ def main() -> None:
     )
     print(
         f"{'GPS offset m':>12} {'lost %':>6} | {'self-matched %':>14} | "
-        f"{'lost: true rep recall prec':>27} | {'late: true rep recall prec':>27} | "
+        f"{'lost: true rep recall prec':>27} | {'sites: true rep recall prec':>27} | "
+        f"{'late: true rep recall prec':>27} | "
         f"{'growth MAE cm/d':>15} | seasons"
     )
     for off, loss in cases:
-        agg = {"pairs": 0, "same": 0.0, "lost": [0, 0, 0], "late": [0, 0, 0], "g": []}
+        agg = {"pairs": 0, "same": 0.0, "g": []}
+        agg |= {k: [0, 0, 0] for k in ("lost", "lost_sites", "late")}
         ok = 0
         for seed in a.seeds:
             with (
@@ -113,7 +115,7 @@ def main() -> None:
             ok += 1
             agg["pairs"] += sc["pairs"]
             agg["same"] += (sc["self_matched"] or 0) * sc["pairs"]
-            for k in ("lost", "late"):
+            for k in ("lost", "lost_sites", "late"):
                 t, r = sc[k]["true"], sc[k]["reported"]
                 tp = round((sc[k]["recall"] or 0) * t)
                 agg[k] = [agg[k][0] + t, agg[k][1] + r, agg[k][2] + tp]
@@ -131,7 +133,8 @@ def main() -> None:
         g = f"{np.mean(agg['g']):.3f}" if agg["g"] else "-"
         print(
             f"{off:>12.1f} {100 * loss:>6.0f} | {_fmt(same):>14} | "
-            f"{pr(agg['lost']):>27} | {pr(agg['late']):>27} | {g:>15} | "
+            f"{pr(agg['lost']):>27} | {pr(agg['lost_sites']):>27} | "
+            f"{pr(agg['late']):>27} | {g:>15} | "
             f"{ok}/{len(a.seeds)}"
         )
 

@@ -49,6 +49,10 @@ PRESENT_COLUMN_BIN_M = 0.02  # ... or the heights its points fill, in bins this
 PRESENT_COLUMN_TOP_M = 0.3  # ... the stalk's lowest 30 cm: its first internodes,
 # bare once a maize plant is past V8 (its lowest leaves die and drop) and under
 # the arch of its own and its neighbours' leaves
+SHRINK = 0.5  # a maize plant grows: a find under half a plant's height on an
+# earlier date (less a map's height error) is something else where it stood (a
+# weed, a neighbour's leaf, a double's stunted twin) ...
+HEIGHT_ERR_M = 0.03  # ... a map's heights are good to a few cm
 EDGE_SEED_SPACINGS = 1.5  # a map covers this far beyond its outer plants: a plant
 # lost at a row's end stood a seed spacing beyond the last one, give or take its
 # seeding deviation (its cloud, where there is one, says whether it stands)
@@ -142,6 +146,10 @@ def follow(maps: list[DatedMap]) -> Season:
         motions.append((R, t))
         known = np.array([t.position() for t in tracks]).reshape(-1, 2)
         ia, ib = pairs(known, xy, gate)
+        if len(ia):  # a plant does not shrink: a much shorter find is not it
+            last_h = np.array([tracks[a].found[max(tracks[a].found)][2] for a in ia])
+            keep = np.asarray(m.height_m, float)[ib] >= SHRINK * last_h - HEIGHT_ERR_M
+            ia, ib = ia[keep], ib[keep]
         taken = set(ib.tolist())
         for a, b in zip(ia, ib):
             tracks[a].found[k] = (

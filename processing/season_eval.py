@@ -9,6 +9,10 @@ whose plant ids are the same plant on every date).
   one, late when it is in no truth before some later date's; the season's lost and
   late plants are held against those (each season plant is the true plant its finds
   match most): recall and precision, over the true plants the maps found at least once.
+- **lost sites**: the same for planting sites, as a map counts them: a double
+  seeding (truth's double_of) is one site, lost when none of its plants stands on a
+  later date; a map finds a double once, so one of its plants lost while its twin
+  stands is no loss of a site.
 - **growth rate**: the season's rate of each plant against the rate of its true
   heights over the same dates, mean absolute error (cm/day).
 """
@@ -114,6 +118,15 @@ def score(
         }
 
     rep_lost = {ident[s] for s, st in status.items() if "lost" in st and s in ident}
+    site = _sites(truth)
+    sites_at = [{site[t] for t in p} for p in present]
+    true_lost_sites = {
+        c
+        for k in range(n - 1)
+        for c in sites_at[k]
+        if all(c not in sites_at[j] for j in range(k + 1, n))
+    } & {site[t] for t in found_ever}
+    rep_lost_sites = {site[t] for t in rep_lost}
     rep_late = {
         ident[s] for s, st in status.items() if "not_emerged" in st and s in ident
     }
@@ -137,10 +150,25 @@ def score(
         "self_matched": round(same / total, 4) if total else None,
         "pairs": total,
         "lost": pr(rep_lost, true_lost),
+        "lost_sites": pr(rep_lost_sites, true_lost_sites),
         "late": pr(rep_late, true_late),
         "growth_rate_mae_cm_per_day": round(float(np.mean(errs)), 3) if errs else None,
         "growth_rate_plants": len(errs),
     }
+
+
+def _sites(truth: list[list[dict]]) -> dict[int, int]:
+    """Each true plant's planting site: the plant a double's twin is a double of
+    (processing.evaluate's groups, over every date's truth)."""
+    from processing.evaluate import _groups
+
+    twin = {}
+    for t in truth:
+        for r in t:
+            twin[int(r["plant_id"])] = int(r.get("double_of") or -1)
+    ids = np.array(sorted(twin))
+    grp = _groups(np.array([twin[i] for i in ids]), ids)
+    return {int(i): int(g) for i, g in zip(ids, grp)}
 
 
 def _day(iso: str) -> int:

@@ -180,11 +180,22 @@ def register(
             )
             found.append((len(ia), rho, R_all, t_all))
     best = max(found, key=lambda f: f[0])
-    close = [f for f in found if f[0] >= HEIGHT_TIE * best[0] and f[0] >= 5]
-    if close:
-        tall = max(close, key=lambda f: f[1])
-        # clearly better: by two standard errors of a correlation over its pairs
-        if tall[1] - best[1] > 2.0 / math.sqrt(tall[0]):
+    close = []  # the distinct motions matching nearly as many
+    for f in found:
+        if f[0] >= HEIGHT_TIE * best[0] and f[0] >= 5:
+            if not any(np.allclose(f[3], g[3], atol=gate) for g in close):
+                close.append(f)
+    others = [f for f in close if not np.allclose(f[3], best[3], atol=gate)]
+    if others:
+        from scipy.stats import norm
+
+        tall = max(others, key=lambda f: f[1])
+        # clearly better: two rank correlations over m pairs differ by chance with
+        # a standard error of about sqrt(2 / m); the best of several tries must
+        # beat the most pairs' by that at 5 % over them all (Bonferroni), or the
+        # heights tell nothing
+        z = float(norm.isf(0.025 / len(others)))
+        if tall[1] - best[1] > z * math.sqrt(2.0 / tall[0]):
             best = tall
     m, _, R, t = best
     deg = math.degrees(math.atan2(R[1, 0], R[0, 0]))

@@ -211,6 +211,87 @@ def test_a_map_covers_its_rows_ends_on_a_square_plot():
     assert not inside(end - 0.76 * across)  # where a row before the first would be
 
 
+def test_a_double_losing_one_twin_is_no_lost_site(tmp_path):
+    """A double seeding is one site, as a map counts it: the map found one twin on
+    the first date and the other on the second, and one twin was lost; per plant
+    that is a loss the season did not report, per site there is none. A single
+    plant lost is a lost site either way."""
+
+    def table(path, header, rows):
+        path.write_text(
+            ",".join(header)
+            + "\n"
+            + "".join(",".join(map(str, r)) + "\n" for r in rows)
+        )
+        return path
+
+    th = ("plant_id", "x", "y", "height_m", "double_of")
+    t1 = table(
+        tmp_path / "t1.csv",
+        th,
+        [(1, 0, 0, 0.1, -1), (2, 0.03, 0, 0.1, 1), (3, 0.5, 0, 0.1, -1)],
+    )
+    t2 = table(tmp_path / "t2.csv", th, [(1, 0, 0, 0.3, -1)])
+    mh = ("plant_id", "x", "y", "height_m")
+    m1 = table(tmp_path / "m1.csv", mh, [(11, 0.03, 0, 0.1), (13, 0.5, 0, 0.1)])
+    m2 = table(tmp_path / "m2.csv", mh, [(21, 0, 0, 0.3)])
+    (tmp_path / "season").mkdir()
+    sh = ("season_id", "date", "status", "map_plant_id", "height_m")
+    table(
+        tmp_path / "season" / "season.csv",
+        sh,
+        [
+            (0, "2026-05-15", "found", 11, 0.1),
+            (0, "2026-05-30", "found", 21, 0.3),
+            (1, "2026-05-15", "found", 13, 0.1),
+            (1, "2026-05-30", "lost", "", ""),
+        ],
+    )
+    sc = score(tmp_path / "season", [(m1, t1), (m2, t2)], 0.18)
+    assert sc["lost"]["true"] == 2 and sc["lost"]["recall"] == 0.5
+    assert sc["lost_sites"]["true"] == 1 and sc["lost_sites"]["recall"] == 1.0
+    assert sc["lost_sites"]["precision"] == 1.0
+
+
+def test_a_plant_does_not_shrink_into_a_weed():
+    """Three rows of plants over five dates; after the third, one plant is gone and
+    the maps find a weed 6 cm off its place, 8-9 cm tall where the plant was
+    40 cm: the weed is no find of that plant, which two maps then miss (lost);
+    every other plant keeps its track."""
+    import datetime as dt
+
+    from processing.season import DatedMap, follow
+
+    rng = np.random.default_rng(2)
+    xy = np.array([(i * 0.18, j * 0.76) for j in range(3) for i in range(12)], float)
+    row = np.repeat(np.arange(3), 12)
+    vigour = rng.normal(1.0, 0.15, len(xy))  # a plant's own, date to date
+    maps = []
+    for k, h in enumerate((0.05, 0.15, 0.4, 0.9, 1.4)):
+        p = xy + rng.normal(0, 0.01, xy.shape)
+        hh = h * vigour + rng.normal(0, 0.01, len(xy))
+        if k >= 3:  # plant 5 is gone; a weed stands 6 cm off its place
+            p[5] = xy[5] + (0.06, 0.0)
+            hh[5] = 0.08 + 0.01 * (k - 3)
+        maps.append(
+            DatedMap(
+                dt.date(2026, 5, 15) + dt.timedelta(days=10 * k),
+                f"d{k}",
+                p,
+                hh,
+                row,
+                0.18,
+                np.arange(len(xy)),
+            )
+        )
+    season = follow(maps)
+    plant5 = [t for t in season.tracks if t.found.get(0, (0, 0, 0, 0, -1))[4] == 5]
+    assert len(plant5) == 1 and sorted(plant5[0].found) == [0, 1, 2]
+    assert season.status[plant5[0].season_id, 3] == "lost"
+    others = [t for t in season.tracks if len(t.found) == 5]
+    assert len(others) == len(xy) - 1
+
+
 def test_growth_rate_is_measured(season):
     out, sc = season
     assert sc["growth_rate_plants"] > 50
@@ -321,6 +402,31 @@ def _two_sparse_maps(rng, recall=0.6, stem_m=0.02):
         h = h0 * vigour[keep] + rng.normal(0, 0.05, keep.sum())
         out.append((xy, rows[keep], h))
     return out
+
+
+def test_heights_that_tell_nothing_do_not_turn_a_registration():
+    """Three short rows (a lattice that a half turn and a seed's shift nearly map
+    onto itself), heights whose ranks change from date to date: the heights may
+    not pick a motion the pairs did not; as often off as with no heights at all
+    (the old rule, two standard errors of one correlation and no allowance for
+    the many motions tried, took 8 of these 30 draws a seed or a turn off, against
+    3 with no heights)."""
+    from processing.season_register import row_angle
+
+    rng = np.random.default_rng(0)
+    off = {"heights": 0, "none": 0}
+    for _ in range(30):
+        xy = np.array([(i * 0.18, j * 0.76) for j in range(3) for i in range(12)])
+        xy[:, 0] += rng.normal(0, 0.02, len(xy))
+        keep = rng.random(len(xy)) > 0.05
+        xy, row = xy[keep], np.repeat(np.arange(3), 12)[keep]
+        h1 = 0.15 + rng.normal(0, 0.01, len(xy))
+        h2 = 0.4 + rng.normal(0, 0.01, len(xy))
+        b = xy + rng.normal(0, 0.01, xy.shape) + rng.uniform(-1.5, 1.5, 2)
+        for k, hh in (("heights", (h1, h2)), ("none", ())):
+            R, t, _ = register(xy, row_angle(xy, row), b, row_angle(b, row), 0.09, *hh)
+            off[k] += np.hypot(*(b @ R.T + t - xy).T).max() > 0.05
+    assert off["heights"] <= off["none"] + 1 and off["none"] <= 3
 
 
 def test_register_sparse_maps_not_a_seed_off():
