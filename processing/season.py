@@ -23,6 +23,7 @@ are at the bottom.
 from __future__ import annotations
 
 import datetime as dt
+import enum
 import math
 from dataclasses import dataclass, field
 
@@ -63,6 +64,15 @@ PRESENT_SEPARATION = 2.0  # a cloud tells a plant from an empty place when the
 # evidence at four in five of its map's plants is twice that at four in five gaps
 PRESENT_MIN_POINTS = 3  # ... at least this many (a floor under the threshold each
 # map gives itself: a cloud's noise leaves a point or two anywhere)
+
+
+class Seen(enum.Enum):
+    """What a map's cloud shows at a place."""
+
+    STANDING = "standing"  # as full as four in five of the map's plants, or nearly
+    EMPTY = "empty"  # no fuller than four in five of its gaps
+    THIN = "thin"  # between: a thinly seen plant the map missed, or a gap's leaves
+    UNKNOWN = "unknown"  # no cloud, or one that does not tell plants from gaps
 
 
 class SeasonError(ProcessingError):
@@ -176,10 +186,10 @@ def follow(maps: list[DatedMap]) -> Season:
 
 def _stories(maps, placed, motions, tracks, spacing) -> dict:
     """found / missed / not_emerged / lost / missing / outside for every plant and
-    date. Missing after its last find is "lost" when the clouds show nothing there
-    on a date after it, or when two maps or more miss it (two misses of one plant
-    are as rare as a map's miss rate squared); one map's miss that its cloud cannot
-    tell from a loss is "missing"."""
+    date. Missing after its last find is "lost" when a cloud shows the place empty
+    on a date after it, or when two maps or more miss it where their clouds cannot
+    tell (two misses of one plant are as rare as a map's miss rate squared); a miss
+    whose cloud cannot tell, or shows the place thin, is "missing"."""
     hull = [_extent(xy, m.row, spacing) for xy, m in zip(placed, maps)]
     n = len(maps)
     drift = _drifts(tracks, n)
@@ -200,16 +210,23 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
                 place = np.asarray(tr.found[j][:2])
                 looks[k] = _vegetation(maps[k], motions[k], place, drift[j, k])
         # the last date it stood there: found, or seen standing in a cloud
-        last_seen = max([last] + [k for k, seen in looks.items() if seen])
-        after = [k for k in looks if k > last_seen]
-        gone = len(after) >= 2 or any(looks[k] is False for k in after)
+        up = [k for k, v in looks.items() if v is Seen.STANDING]
+        last_seen = max([last] + up)
+        after = [looks[k] for k in looks if k > last_seen]
+        # gone: a cloud shows the place empty, or two maps miss it where their
+        # clouds cannot tell; a thin place is a map's miss as likely as a loss (a
+        # map misses the plants whose cloud is thin)
+        gone = Seen.EMPTY in after or after.count(Seen.UNKNOWN) >= 2
         # and the same before its first find: not yet there where a cloud shows
-        # the place empty, or two maps or more miss it; one map's miss that its
-        # cloud cannot tell from a plant not yet up is "missing"
-        before = [k for k in looks if k < first and not looks[k]]
-        late = len(before) >= 2 or any(looks[k] is False for k in before)
-        for k, seen in looks.items():
-            if seen or first < k < last_seen:
+        # the place empty or thin (a seedling breaking the soil), or two maps or
+        # more miss it; one map's miss that its cloud cannot tell from a plant not
+        # yet up is "missing"
+        before = [
+            looks[k] for k in looks if k < first and looks[k] is not Seen.STANDING
+        ]
+        late = len(before) >= 2 or Seen.EMPTY in before or Seen.THIN in before
+        for k, v in looks.items():
+            if v is Seen.STANDING or first < k < last_seen:
                 s = "missed"  # standing there: the map missed it
             elif k < first:
                 s = "not_emerged" if late else "missing"
@@ -254,12 +271,10 @@ def _drifts(tracks, n: int) -> np.ndarray:
     return D
 
 
-def _vegetation(m: DatedMap, motion, pos: np.ndarray, search_m: float) -> bool | None:
-    """Does the map's cloud show a plant standing within ``search_m`` of ``pos``
-    (season frame)? None where it cannot tell (no cloud, or one that does not part
-    plants from gaps)."""
+def _vegetation(m: DatedMap, motion, pos: np.ndarray, search_m: float) -> Seen:
+    """What the map's cloud shows within ``search_m`` of ``pos`` (season frame)."""
     if m.look is None:
-        return None
+        return Seen.UNKNOWN
     R, t = motion
     return m.look(R.T @ (pos - t), search_m)
 

@@ -30,6 +30,7 @@ from processing.season import (
     PRESENT_SEPARATION,
     DatedMap,
     SeasonError,
+    Seen,
 )
 
 GAP_SEED_SPACINGS = 1.6  # neighbours this far apart in a row have a plant missing
@@ -194,8 +195,9 @@ def read_maps(args: list[str], seed_spacing_m: float | None = None):
 
 
 def _looker(r: _Raw, xy_m: np.ndarray):
-    """Is a plant standing at a place of this map (its xy_m frame)? True, False, or
-    None where the map's cloud cannot tell. ``look(p, search_m)``: the plant may
+    """Is a plant standing at a place of this map (its xy_m frame)? A Seen:
+    STANDING, EMPTY, THIN (between the two), or UNKNOWN where the map's cloud
+    cannot tell. ``look(p, search_m)``: the plant may
     stand anywhere within ``search_m`` of ``p`` (its top moves as it grows and
     leans; the season measures how far). The cloud is read on the first question.
 
@@ -212,7 +214,8 @@ def _looker(r: _Raw, xy_m: np.ndarray):
     places: the middles of its gaps, a seed spacing from their neighbours like a
     lost plant's place, or where it has few gaps the places halfway between
     neighbours in a row (nearer a plant: harder); the one that parts them best is
-    used, with the threshold midway (geometrically); where none parts them by
+    used, with the threshold midway (geometrically), and a place no fuller than
+    four in five of the gaps is empty; where none parts them by
     PRESENT_SEPARATION (or the cloud does not see the soil about the place)
     the cloud cannot tell. The map's plants also give the step from xy_m to the
     cloud's x, y (a least-squares affine fit)."""
@@ -335,23 +338,26 @@ def _looker(r: _Raw, xy_m: np.ndarray):
             lo = max(float(np.percentile(neg, 80)), 1.0)
             if best is None or hi / lo > best[0]:
                 t = max(PRESENT_MIN_POINTS, np.sqrt(hi * lo))
-                best = (hi / lo, band, radius, t, search, kind)
+                best = (hi / lo, band, radius, t, search, kind, lo)
         state["rules"][key] = (
             best if best is not None and best[0] >= PRESENT_SEPARATION else None
         )
         return state["rules"][key]
 
-    def look(p: np.ndarray, search_m: float = 0.0) -> bool | None:
+    def look(p: np.ndarray, search_m: float = 0.0) -> Seen:
         if "tree" not in state:
             setup()
         chosen = rule(max(search_m, 0.0) * units)
         if chosen is None:
-            return None
-        _, band, radius, threshold, search, kind = chosen
+            return Seen.UNKNOWN
+        _, band, radius, threshold, search, kind, gaps_level = chosen
         q = (np.append(p, 1.0) @ coef)[None, :]
         got = gather(q, radius + search)
         if got[0] is None:
-            return None  # the cloud does not see the soil there
-        return bool(evidence(q, got, band, radius, search, kind)[0] >= threshold)
+            return Seen.UNKNOWN  # the cloud does not see the soil there
+        e = evidence(q, got, band, radius, search, kind)[0]
+        if e >= threshold:
+            return Seen.STANDING
+        return Seen.EMPTY if e <= gaps_level else Seen.THIN
 
     return look

@@ -101,9 +101,11 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
     them between the last two dates, where the V10 cloud's leaves hide the stalks:
     the last cloud is asked where each plant stood, within how far the season's
     plants moved between the dates, for its stalk (a column of points the leaves
-    over a gap are not). Before, every loss of the last interval was "missing"
-    (recall 50-75 %). Measured: 17 of 18 found, none false (94 % recall, 100 %
-    precision; by points alone, 2 false)."""
+    over a gap are not); a place thinner than the map's plants but fuller than its
+    gaps is "missing", not lost. Before, every loss of the last interval was
+    "missing" (recall 50-75 %). Measured: 16 of 18 found, none false (89 % recall,
+    100 % precision; with every thin place taken for empty 17 and none false, and by
+    the points' count alone 17 and 2 false)."""
     from dataclasses import replace
 
     true = reported = hit = 0
@@ -115,7 +117,7 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
         true, reported = true + lost["true"], reported + lost["reported"]
         hit += round(lost["recall"] * lost["true"])
     assert true >= 12
-    assert hit / true >= 0.9 and hit / reported >= 0.9
+    assert hit / true >= 0.85 and hit / reported >= 0.95
 
 
 def test_a_stalk_under_leaves_is_told_from_a_gap(tmp_path):
@@ -127,6 +129,7 @@ def test_a_stalk_under_leaves_is_told_from_a_gap(tmp_path):
 
     from processing.cloud import PointCloud
     from processing.cloud_io import write_cloud
+    from processing.season import Seen
     from processing.season_io import _looker, _Raw
 
     rng = np.random.default_rng(5)
@@ -179,8 +182,14 @@ def test_a_stalk_under_leaves_is_told_from_a_gap(tmp_path):
     )
     look = _looker(raw, plants)
     search = 0.02  # the plants moved a couple of cm between the dates
-    assert all(look(p + rng.normal(0, 0.01, 2), search) is True for p in plants)
-    assert all(look(p + rng.normal(0, 0.01, 2), search) is False for p in gaps)
+    assert all(
+        look(p + rng.normal(0, 0.01, 2), search) is Seen.STANDING for p in plants
+    )
+    seen = [look(p + rng.normal(0, 0.01, 2), search) for p in gaps]
+    # no gap stands; four in five of them read as the gaps' own level or below
+    # (the rest are thin: fuller than most gaps, thinner than the plants)
+    assert Seen.STANDING not in seen
+    assert seen.count(Seen.EMPTY) >= 0.8 * len(gaps)
 
 
 def test_a_map_covers_its_rows_ends_on_a_square_plot():
