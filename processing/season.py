@@ -133,14 +133,15 @@ def follow(maps: list[DatedMap]) -> Season:
     motions = []  # each map's (R, t): season = R @ own + t
     ref_angle = row_angle(maps[0].xy_m, maps[0].row)
     for k, m in enumerate(maps):
+        # the plants followed so far: where they stand, and each one's height when
+        # last found (tracks[i].found[max] is its last find)
+        known = np.array([tr.position() for tr in tracks]).reshape(-1, 2)
+        known_h = np.array([tr.found[max(tr.found)][2] for tr in tracks], float)
         if k == 0:
             R, t = np.eye(2), np.zeros(2)
             regs.append(Registration(0.0, (0.0, 0.0), len(m.xy_m), len(m.xy_m)))
         else:
-            known = np.array([t.position() for t in tracks])
-            # each plant's height when last found: its rank among the plants
-            # carries over to this date (tracks[i].found[max] is its last find)
-            known_h = np.array([t.found[max(t.found)][2] for t in tracks], float)
+            # a plant's height rank among the plants carries over to this date
             R, t, reg = register(
                 known,
                 ref_angle,
@@ -154,12 +155,10 @@ def follow(maps: list[DatedMap]) -> Season:
         xy = m.xy_m @ R.T + t
         placed.append(xy)
         motions.append((R, t))
-        known = np.array([t.position() for t in tracks]).reshape(-1, 2)
         ia, ib = pairs(known, xy, gate)
-        if len(ia):  # a plant does not shrink: a much shorter find is not it
-            last_h = np.array([tracks[a].found[max(tracks[a].found)][2] for a in ia])
-            keep = np.asarray(m.height_m, float)[ib] >= SHRINK * last_h - HEIGHT_ERR_M
-            ia, ib = ia[keep], ib[keep]
+        # a plant does not shrink: a much shorter find is not it
+        keep = np.asarray(m.height_m, float)[ib] >= SHRINK * known_h[ia] - HEIGHT_ERR_M
+        ia, ib = ia[keep], ib[keep]
         taken = set(ib.tolist())
         for a, b in zip(ia, ib):
             tracks[a].found[k] = (
