@@ -26,6 +26,8 @@ LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
 GRID_RATIO = 0.5  # seeds at least half as far apart as the rows make a grid of
 # plants whose lines along the seeds can comb as clearly as the rows (closer, the
 # seeds' own spacing varies by more than their lines can hold)
+CROP_SIGMAS = 4.0  # a normal soil point stands this far over the soil 3 times in 1e5
+LOW_CUT = 0.7  # the soil's own cut is tried where it is this much lower, or more
 CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
 
@@ -115,6 +117,44 @@ def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
     return rs
 
 
+def _spacing_range(uv: np.ndarray, cfg: LocateConfig) -> tuple[float, float]:
+    """The row spacings to search, in cloud units."""
+    span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
+    if cfg.units == "auto":  # at least three rows, at most forty
+        return span / 40, span / 2.2
+    s = cfg.row_spacing_m * UNITS_PER_M[cfg.units]
+    if s > span / 1.5:
+        raise LocateError(
+            f"the cloud spans {span:.3g} {cfg.units}, less than two rows at "
+            f"{cfg.row_spacing_m} m: check --units or --row-spacing"
+        )
+    return 0.85 * s, 1.15 * s
+
+
+def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
+    """The rows of crop points ``uv`` (heights ``hk``), or None."""
+    # rows may show best low down, where stalks stand apart and a closed canopy
+    # does not fill the space between rows: try both, keep the clearer comb
+    rs = rows.find_rows(uv, s_range)
+    rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
+    # and the plants' tops, where the plants are short enough for their tops to
+    # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
+    # of the spacing) and the leaves between rows do not: a video's cloud from
+    # the air, with the stalks hidden, shows its rows there and nowhere else.
+    # And, whatever their height, last before refusing: a closed canopy (or
+    # one of unknown units) whose leaves meet between the rows still holds its
+    # plants' whorls, the tops, over the rows; a lean that carries them off
+    # the rows only blurs their comb, which must then be clear by itself
+    canopy = np.percentile(hk, 95)
+    spacing = (s_range[0] + s_range[1]) / 2
+    short = cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7
+    if short or _no_rows(rs):
+        rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+    if not _no_rows(rs):
+        rs = _rows_not_seeds(rs, uv, s_range, cfg)
+    return rs
+
+
 def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
     sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
     with timer.stage("ground"):
@@ -126,43 +166,33 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
         e1, e2 = plane_basis(n)
         h = plane.heights(sample)
         uv_all = np.column_stack([sample @ e1, sample @ e2])
-        keep = (h > 3 * plane.threshold) & (h < np.percentile(h, 99.9))
-        if keep.sum() < 300:
+        top = h < np.percentile(h, 99.9)
+        # crop is what stands over the soil: three RANSAC thresholds (a fraction
+        # of the plot's size, blind to the soil) or, where the soil is flatter
+        # than that, CROP_SIGMAS of its own spread: seedlings shorter than a
+        # plot's hundredth fall under the first. The lower cut lets more soil
+        # and weeds through, so both are combed and the clearer rows kept
+        cuts = [3 * plane.threshold]
+        if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
+            cuts.append(CROP_SIGMAS * plane.soil_sigma)
+        if np.count_nonzero((h > min(cuts)) & top) < 300:
             raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
-        uv = uv_all[keep]
-        span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
-        if cfg.units == "auto":  # at least three rows, at most forty
-            s_range = (span / 40, span / 2.2)
-        else:
-            s = cfg.row_spacing_m * UNITS_PER_M[cfg.units]
-            s_range = (0.85 * s, 1.15 * s)
-            if s > span / 1.5:
-                raise LocateError(
-                    f"the cloud spans {span:.3g} {cfg.units}, less than two rows at "
-                    f"{cfg.row_spacing_m} m: check --units or --row-spacing"
-                )
-        # rows may show best low down, where stalks stand apart and a closed canopy
-        # does not fill the space between rows: try both, keep the clearer comb
-        hk = h[keep]
-        rs = rows.find_rows(uv, s_range)
-        rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
-        # and the plants' tops, where the plants are short enough for their tops to
-        # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
-        # of the spacing) and the leaves between rows do not: a video's cloud from
-        # the air, with the stalks hidden, shows its rows there and nowhere else.
-        # And, whatever their height, last before refusing: a closed canopy (or
-        # one of unknown units) whose leaves meet between the rows still holds its
-        # plants' whorls, the tops, over the rows; a lean that carries them off
-        # the rows only blurs their comb, which must then be clear by itself
-        canopy = np.percentile(hk, 95)
-        spacing = (s_range[0] + s_range[1]) / 2
-        short = (
-            cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7
-        )
-        if short or _no_rows(rs):
-            rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
-        if not _no_rows(rs):
-            rs = _rows_not_seeds(rs, uv, s_range, cfg)
+        # the combs are weighed on the same points, all over the lowest cut: a
+        # handful of points (blobs, a few plants) combs clearly by chance
+        common = uv_all[(h > min(cuts)) & top]
+        rs, best, s_range = None, -1.0, None
+        for cut in cuts:
+            keep = (h > cut) & top
+            if keep.sum() < 300:
+                continue
+            if s_range is None:
+                s_range = _spacing_range(uv_all[keep], cfg)
+            found = _comb(uv_all[keep], h[keep], s_range, cfg)
+            if _no_rows(found):
+                continue
+            power = rows.comb_power(common, found)
+            if power > best:
+                rs, best = found, power
         if _no_rows(rs):
             raise LocateError(
                 "no crop rows found: the plants show no evenly spaced parallel rows"

@@ -19,6 +19,10 @@ class Plane:
     d: float
     threshold: float
     inlier_fraction: float
+    # the soil's spread about the plane (cloud units), read from below it, where no
+    # plant reaches: noise, roughness and ridges lie on both sides of the soil's
+    # middle alike. inf where there is no soil to read
+    soil_sigma: float = float("inf")
 
     def heights(self, xyz: np.ndarray) -> np.ndarray:
         return xyz @ self.normal - self.d
@@ -74,9 +78,17 @@ def fit_ground_plane(
     h = h - (float(np.median(h[band])) if band.any() else 0.0)
     lo, hi = np.percentile(h, [REACH_PCT, 100 - REACH_PCT])
     if -lo > hi:
-        n, d = -n, -d
+        n, d, h = -n, -d, -h
     frac = float(np.mean(np.abs(q @ n - d) < thr))
-    return Plane(normal=n, d=d + float(centre @ n), threshold=thr, inlier_fraction=frac)
+    below = -h[band & (h < 0)]  # a half-normal's median is 0.6745 sigma
+    sigma = float(np.median(below)) / 0.6745 if len(below) >= 100 else float("inf")
+    return Plane(
+        normal=n,
+        d=d + float(centre @ n),
+        threshold=thr,
+        inlier_fraction=frac,
+        soil_sigma=sigma if sigma > 0 else float("inf"),
+    )
 
 
 def without_soil(sample: np.ndarray, plane: Plane) -> Plane:

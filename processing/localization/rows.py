@@ -110,6 +110,15 @@ def _midlines_full(r: np.ndarray, phase: float, spacing: float) -> bool:
     return mid >= 0.4 * on and mid >= QUARTER_CONTRAST * quarter
 
 
+def comb_power(uv: np.ndarray, rs: RowSet) -> float:
+    """How much of the points ``uv`` the comb of ``rs`` explains: their Hough vote
+    at its angle and spacing (1 = every point on a row line), so that combs found
+    on different points can be weighed on the same ones."""
+    r = uv[:, 0] * np.cos(rs.angle_rad) + uv[:, 1] * np.sin(rs.angle_rad)
+    z = np.exp(2j * np.pi * r / rs.spacing).sum()
+    return float(abs(z) ** 2) / max(len(r), 1) ** 2
+
+
 def find_rows(
     uv: np.ndarray,
     spacing_range: tuple[float, float],

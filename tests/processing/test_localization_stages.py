@@ -309,3 +309,35 @@ def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
     assert len(pm.rows) == spec.n_rows
     score = _score(pm, sc, spec)
     assert score.found >= 0.95 and score.precision >= 0.95
+
+
+def test_the_soils_spread_is_read_from_below_it():
+    """Soil with 4 mm of noise on a 7 m plot, seedlings above: the plane's soil
+    spread is the noise's (the RANSAC threshold, 0.4 % of the plot, is 2.8 cm)."""
+    rng = np.random.default_rng(3)
+    uv = rng.uniform(-3.5, 3.5, (40_000, 2))
+    soil_pts = np.c_[uv, rng.normal(0, 0.004, 40_000)]
+    plants = np.c_[rng.uniform(-3.5, 3.5, (4000, 2)), rng.uniform(0, 0.07, 4000)]
+    pl = ground.fit_ground_plane(np.vstack([soil_pts, plants]), 300, rng)
+    assert pl.threshold > 0.02
+    assert 0.0034 < pl.soil_sigma < 0.0046
+
+
+def test_seedlings_shorter_than_the_plots_cut_keep_their_rows():
+    """7 cm seedlings in five rows 1.32 m apart (development family seed 13,
+    SfM-like, units unknown): three RANSAC thresholds, 8.5 cm on this 7 m plot,
+    left only blobs and outliers over the soil, whose comb put rows a quarter
+    spacing apart (9.5 % found). Cut at four of the soil's own spreads, the
+    seedlings give the rows."""
+    from sitl.field import make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_family import family_spec
+
+    spec = family_spec(13, "sfm", 600_000)
+    assert spec.height_m[1] < 0.1 and spec.n_rows == 5
+    sc = sample_cloud(make_field(spec))
+    pm = _locate_with_planter(sc, spec)
+    assert len(pm.rows) == spec.n_rows
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    score = _score(pm, sc, spec)
+    assert score.found >= 0.95 and score.precision >= 0.95
