@@ -33,10 +33,13 @@ STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "outpu
 
 NO_PLANTS = "no plants stand above the soil"
 NONE_ON_ROWS = "rows were found but no plant stands on them"
+NO_ROWS = "no crop rows found: the plants show no evenly spaced parallel rows"
 
 
 def soil_missing(exc: LocateError) -> bool:
-    """Failures that a cloud without soil gives when read as one with soil."""
+    """Failures that a cloud without soil gives when read as one with soil. (No
+    rows at all is not one: read without soil, a tall canopy's hidden rows
+    gave maps of wrong rows, at a wrong scale that no self-check can see.)"""
     return str(exc).startswith((NO_PLANTS, NONE_ON_ROWS))
 
 
@@ -155,48 +158,65 @@ def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
     return rs
 
 
+def _rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
+    """The rows of the crop over ``plane``: (rows, their comb's power, e1, e2)."""
+    e1, e2 = plane_basis(plane.normal)
+    h = plane.heights(sample)
+    uv_all = np.column_stack([sample @ e1, sample @ e2])
+    top = h < np.percentile(h, 99.9)
+    # crop is what stands over the soil: three RANSAC thresholds (a fraction of
+    # the plot's size, blind to the soil) or, where the soil is flatter than
+    # that, CROP_SIGMAS of its own spread: seedlings shorter than a plot's
+    # hundredth fall under the first. The lower cut lets more soil and weeds
+    # through, so both are combed and the clearer rows kept
+    cuts = [3 * plane.threshold]
+    if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
+        cuts.append(CROP_SIGMAS * plane.soil_sigma)
+    if np.count_nonzero((h > min(cuts)) & top) < 300:
+        raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
+    # the combs are weighed on the same points, all over the lowest cut: a
+    # handful of points (blobs, a few plants) combs clearly by chance
+    common = uv_all[(h > min(cuts)) & top]
+    rs, best, s_range = None, -1.0, None
+    for cut in cuts:
+        keep = (h > cut) & top
+        if keep.sum() < 300:
+            continue
+        if s_range is None:
+            s_range = _spacing_range(uv_all[keep], cfg)
+        found = _comb(uv_all[keep], h[keep], s_range, cfg)
+        if _no_rows(found):
+            continue
+        power = rows.comb_power(common, found)
+        if power > best:
+            rs, best = found, power
+    if _no_rows(rs):
+        raise LocateError(NO_ROWS)
+    return rs, best, e1, e2
+
+
 def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
     sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
     with timer.stage("ground"):
         plane = ground.fit_ground_plane(sample, cfg.ransac_iterations, rng)
+        planes = [plane]
         if cfg.soil == "absent":
-            plane = ground.without_soil(sample, plane)
+            # without soil the plane is the stalks' bases, which follow the
+            # field's slope; the plants stand along gravity, which a levelled
+            # sensor (TLS, a ToF on a vehicle) has as +z. Both are tried, and
+            # the axis whose comb explains more of the crop is kept
+            planes = ground.without_soil(sample, plane)
     with timer.stage("rows"):
+        tried, errors = [], []
+        for p in planes:
+            try:
+                tried.append((p, *_rows_over(p, sample, cfg)))
+            except LocateError as exc:
+                errors.append(exc)
+        if not tried:
+            raise errors[0]
+        plane, rs, _, e1, e2 = max(tried, key=lambda t: t[2])
         n = plane.normal
-        e1, e2 = plane_basis(n)
-        h = plane.heights(sample)
-        uv_all = np.column_stack([sample @ e1, sample @ e2])
-        top = h < np.percentile(h, 99.9)
-        # crop is what stands over the soil: three RANSAC thresholds (a fraction
-        # of the plot's size, blind to the soil) or, where the soil is flatter
-        # than that, CROP_SIGMAS of its own spread: seedlings shorter than a
-        # plot's hundredth fall under the first. The lower cut lets more soil
-        # and weeds through, so both are combed and the clearer rows kept
-        cuts = [3 * plane.threshold]
-        if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
-            cuts.append(CROP_SIGMAS * plane.soil_sigma)
-        if np.count_nonzero((h > min(cuts)) & top) < 300:
-            raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
-        # the combs are weighed on the same points, all over the lowest cut: a
-        # handful of points (blobs, a few plants) combs clearly by chance
-        common = uv_all[(h > min(cuts)) & top]
-        rs, best, s_range = None, -1.0, None
-        for cut in cuts:
-            keep = (h > cut) & top
-            if keep.sum() < 300:
-                continue
-            if s_range is None:
-                s_range = _spacing_range(uv_all[keep], cfg)
-            found = _comb(uv_all[keep], h[keep], s_range, cfg)
-            if _no_rows(found):
-                continue
-            power = rows.comb_power(common, found)
-            if power > best:
-                rs, best = found, power
-        if _no_rows(rs):
-            raise LocateError(
-                "no crop rows found: the plants show no evenly spaced parallel rows"
-            )
     upm = (
         rs.spacing / cfg.row_spacing_m
         if cfg.units == "auto"
@@ -272,6 +292,12 @@ def align(xyz, plane, rs, rot, upm):
 # quarter spacing of their rows, and under this share of them lie between (leaf
 # tips, weeds)
 SOIL_BETWEEN_ROWS = 0.15
+# Low: within the soil's relief (tillage ridges, clods) of the rows' base
+LOW_M = 0.05
+# A soil in the cloud lies between the rows as on them: half of its low points in
+# the middle half between the rows. Under four fifths of that, a fifth or more of
+# the soil between the rows is missing: the base is read on the rows
+ROWS_BASE_BETWEEN = 0.4
 
 
 def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
@@ -280,7 +306,7 @@ def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
     With ``cfg.soil`` "auto", a soil that stands on the rows only is no soil."""
     clusters, labels = soil.cluster_heights(al[:, 2], cfg.height_clusters, rng)
     if cfg.soil == "absent":
-        return base_without_soil(al, cfg, clusters)
+        return base_without_soil(al, cfg, clusters, row_y)
     if cfg.soil == "auto" and row_y is not None and len(row_y):
         low = al[clusters.surface[labels]][:: max(1, len(al) // 400_000)]
         d = np.min(np.abs(low[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
@@ -315,14 +341,30 @@ def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
     )
 
 
-def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters) -> Soil:
+def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -> Soil:
     """A cloud without soil: every point is plant; heights over the base surface
     through the stalks' lowest points (cells of half a row spacing hold a row's
-    stalks; the 2nd percentile of each stands clear of the odd stray point)."""
+    stalks; the 2nd percentile of each stands clear of the odd stray point).
+    With the rows known, it is also read on them only and drawn straight from
+    row to row; where under ROWS_BASE_BETWEEN of the low points lie between the
+    rows, that is the base."""
     idx = np.arange(len(al))
     if len(idx) > 2_000_000:
         idx = idx[:: len(idx) // 2_000_000 + 1]
-    surf = ground.fit_base_surface(al[idx], cell_m=max(0.05, cfg.row_spacing_m / 2))
+    cell = max(0.05, cfg.row_spacing_m / 2)
+    surf = ground.fit_base_surface(al[idx], cell_m=cell)
+    if row_y is not None and len(row_y):
+        # and through the rows' stalks, drawn straight between the rows: where
+        # nothing low stands between the rows (the soil cut away) the cells
+        # there hold leaves only (a metre up in tall maize) or nothing (then
+        # smoothed over, off a slope); where something does (the soil, read as
+        # absent), the cells' base is kept
+        rows_base = ground.fit_row_base(al[idx], row_y, cfg.row_spacing_m, cell)
+        low = al[idx, 2] - rows_base.height_at(al[idx, 0], al[idx, 1]) < LOW_M
+        d = np.min(np.abs(al[idx][low, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+        between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
+        if between < ROWS_BASE_BETWEEN:
+            surf = rows_base
     al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
     band = max(2 * surf.sigma_m, 0.005)
     plant_mask = al[:, 2] > band

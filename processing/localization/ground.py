@@ -91,17 +91,25 @@ def fit_ground_plane(
     )
 
 
-def without_soil(sample: np.ndarray, plane: Plane) -> Plane:
-    """For a cloud without soil (cropped, or a TLS scan with the soil removed): the
-    plane along the same axis, moved to the cloud's bottom (the stalks' lowest
-    points), pointing up. Such clouds come from levelled sensors (TLS, ToF on a
-    vehicle): up is the cloud's +z where the axis is near it; otherwise the side
-    the plants stand on, as the plane fit found it."""
+def without_soil(sample: np.ndarray, plane: Plane) -> list[Plane]:
+    """For a cloud without soil (cropped, or a TLS scan with the soil removed):
+    planes moved to the cloud's bottom (the stalks' lowest points), pointing up,
+    along the fitted plane's axis and along the cloud's +z. Such clouds mostly
+    come from levelled sensors (TLS, ToF on a vehicle), whose +z is gravity's
+    axis, the one plants stand along; the plane through the stalks' bases
+    follows the field's slope instead. Up along the plane's axis is +z's side
+    where the axis is near it; otherwise the side the plants stand on, as the
+    plane fit found it."""
     n = plane.normal
     if abs(n[2]) >= 0.5 and n[2] < 0:
         n = -n
-    bottom = float(np.percentile(sample @ n, 0.5))
-    return Plane(n, bottom, plane.threshold, inlier_fraction=0.0)
+    axes = [n]
+    if n[2] < np.cos(np.radians(0.5)):
+        axes.append(np.array([0.0, 0.0, 1.0]))
+    return [
+        Plane(a, float(np.percentile(sample @ a, 0.5)), plane.threshold, 0.0)
+        for a in axes
+    ]
 
 
 @dataclass(frozen=True)
@@ -136,6 +144,62 @@ def fit_base_surface(xyz: np.ndarray, cell_m: float) -> SoilSurface:
     pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
     low = xyz[pick[counts >= 5]]  # a cell with a handful of points tells nothing
     return fit_soil_surface(low, cell_m, smooth_cells=1.5)
+
+
+def fit_row_base(
+    xyz: np.ndarray, row_y: np.ndarray, row_spacing_m: float, cell_m: float
+) -> SoilSurface:
+    """Where the soil is absent: the stalks' base along each row, and between the
+    rows a straight line from one row's base to the next (soil between two rows
+    is as smooth as the rows' bases tell; nothing else in the cloud shows it).
+
+    Along a row, the base of each cell (``cell_m`` long, a quarter spacing to
+    either side of the row line) is its points' 2nd percentile, above the odd
+    stray point (in tall maize, where leaves far outnumber a stalk's points,
+    that is a few cm up the stalk); a cell without a plant holds its neighbours' leaves only, so a
+    running median over three cells drops it, and cells without points take the
+    line between their neighbours."""
+    row_y = np.sort(np.asarray(row_y, float))
+    x0, x1 = float(xyz[:, 0].min()), float(xyz[:, 0].max())
+    y0, y1 = float(xyz[:, 1].min()), float(xyz[:, 1].max())
+    nx = int((x1 - x0) / cell_m) + 1
+    ix = np.minimum(((xyz[:, 0] - x0) / cell_m).astype(np.int64), nx - 1)
+    d = xyz[:, 1:2] - row_y[None, :]
+    row_of = np.argmin(np.abs(d), axis=1)
+    near = np.abs(d[np.arange(len(xyz)), row_of]) < row_spacing_m / 4
+    profiles, spread = [], []
+    for r in range(len(row_y)):
+        sel = near & (row_of == r)
+        z, cells = xyz[sel, 2], ix[sel]
+        low = np.full(nx, np.nan)
+        if len(z):
+            order = np.lexsort((z, cells))
+            c = cells[order]
+            starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+            counts = np.diff(np.r_[starts, len(c)])
+            pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
+            ok = counts >= 5  # a cell with a handful of points tells nothing
+            low[c[starts][ok]] = z[pick][ok]
+        have = np.flatnonzero(np.isfinite(low))
+        if len(have) < 2:
+            profiles.append(low)
+            continue
+        med = ndimage.median_filter(low[have], size=3, mode="nearest")
+        spread.append(low[have] - med)
+        profiles.append(np.interp(np.arange(nx), have, med))
+    good = [i for i, p in enumerate(profiles) if np.isfinite(p).all()]
+    if not good:
+        raise ValueError("no row holds enough points for its base")
+    prof = np.array([profiles[i] for i in good])  # (rows, nx)
+    ry = row_y[good]
+    ny = int((y1 - y0) / cell_m) + 1
+    yc = y0 + (np.arange(ny) + 0.5) * cell_m
+    grid = np.empty((ny, nx))
+    for j in range(nx):
+        grid[:, j] = np.interp(yc, ry, prof[:, j])
+    res = np.concatenate(spread) if spread else np.zeros(1)
+    sigma_m = float(1.4826 * np.median(np.abs(res)))
+    return SoilSurface(x0, y0, cell_m, grid, max(sigma_m, 1e-4))
 
 
 def fit_soil_surface(

@@ -341,3 +341,57 @@ def test_seedlings_shorter_than_the_plots_cut_keep_their_rows():
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     score = _score(pm, sc, spec)
     assert score.found >= 0.95 and score.precision >= 0.95
+
+
+def test_a_base_without_soil_is_read_on_the_rows():
+    """Tall maize with its soil cut away, on a slope: stalks stand on three rows,
+    leaves fill the space between them from 0.8 m up, one plant is missing. The
+    base runs through the stalks' lowest points along each row and straight
+    between rows; cells between the rows hold leaves only and do not lift it."""
+    rng = np.random.default_rng(4)
+
+    def base(x, y):
+        return 0.08 * x + 0.05 * y
+
+    rows_y = np.array([0.5, 1.5, 2.5])
+    pts = []
+    for ry in rows_y:
+        for x in np.arange(0.1, 4.0, 0.25):
+            if ry == 1.5 and abs(x - 2.1) < 0.01:
+                continue  # a missing plant: its neighbours' leaves only
+            z = rng.uniform(0.0, 2.0, 600)
+            xy = np.c_[x + rng.normal(0, 0.008, 600), ry + rng.normal(0, 0.008, 600)]
+            pts.append(np.c_[xy, base(xy[:, 0], xy[:, 1]) + z])
+    leaves = np.c_[rng.uniform(0, 4, 60_000), rng.uniform(0.3, 2.7, 60_000)]
+    pts.append(
+        np.c_[leaves, base(leaves[:, 0], leaves[:, 1]) + rng.uniform(0.8, 2.0, 60_000)]
+    )
+    xyz = np.vstack(pts)
+    gx, gy = np.meshgrid(np.linspace(0.3, 3.7, 12), np.linspace(0.5, 2.5, 9))
+    truth = base(gx.ravel(), gy.ravel())
+    surf = ground.fit_row_base(xyz, rows_y, 1.0, 0.5)
+    # a cell's 2nd percentile, counted with the leaves over it, sits some cm up
+    # its stalks; the slope and the missing plant are followed
+    assert np.abs(surf.height_at(gx.ravel(), gy.ravel()) - truth).max() < 0.15
+    # the cell-grid base is lifted between the rows by the leaves
+    grid = ground.fit_base_surface(xyz, 0.5)
+    assert np.abs(grid.height_at(gx.ravel(), gy.ravel()) - truth).max() > 0.3
+
+
+def test_seedlings_on_a_slope_with_their_soil_cut_give_their_map():
+    """5 cm seedlings in eight rows on a 5.4 degree slope, the soil cut 8 mm over
+    the ground (development family seed 19, TLS-like): read without soil, the
+    base through each cell's lowest points was smoothed across empty cells
+    between the rows and stood off the slope (65 % found); read on the rows and
+    drawn straight between them it holds."""
+    from sitl.field import make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_family import family_spec
+
+    spec = family_spec(19, "tls", 600_000)
+    assert spec.soil_cut_m and spec.height_m[1] < 0.06 and spec.slope_deg > 5
+    sc = sample_cloud(make_field(spec))
+    pm = _locate_with_planter(sc, spec)
+    assert pm.stats["height_base"] == "stalk bases"
+    score = _score(pm, sc, spec)
+    assert score.found >= 0.95 and score.precision >= 0.95
