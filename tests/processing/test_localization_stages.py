@@ -247,6 +247,25 @@ def _score(pm, sc, spec):
     return score_map(pm.plants, sc.truth, gate, spec.units_per_m)
 
 
+def _family_cloud(seed: int, sensing: str, points: int):
+    """A development field of the family, and its sampled cloud."""
+    from sitl.field import make_field
+    from sitl.field_cloud import sample_cloud
+    from sitl.field_family import family_spec
+
+    spec = family_spec(seed, sensing, points)
+    return spec, sample_cloud(make_field(spec))
+
+
+def _assert_rows_scale_and_map(pm, sc, spec, floor: float) -> None:
+    """Every row, the scale within 5 % (each leaning top blurs the comb a
+    little), and found and precision over ``floor``."""
+    assert len(pm.rows) == spec.n_rows
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    score = _score(pm, sc, spec)
+    assert score.found >= floor and score.precision >= floor
+
+
 def test_three_rows_of_seedlings_keep_their_spacing():
     """Three rows of 7 cm seedlings on tillage ridges, dimensionless: the comb is
     clearest at half the row spacing, its lines between the rows carry no crop, so
@@ -281,11 +300,7 @@ def test_a_closed_v10_canopy_of_unknown_units_gives_its_map():
     fld = grow(make_field(season_spec(spec)), 50)
     sc = sample_cloud(fld)
     pm = _locate_with_planter(sc, spec)
-    assert len(pm.rows) == spec.n_rows
-    # the scale from the tops' comb: each leaning top blurs it a little
-    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
-    score = _score(pm, sc, spec)
-    assert score.found >= 0.9 and score.precision >= 0.9
+    _assert_rows_scale_and_map(pm, sc, spec, 0.9)  # the scale from the tops' comb
 
 
 def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
@@ -329,18 +344,9 @@ def test_seedlings_shorter_than_the_plots_cut_keep_their_rows():
     left only blobs and outliers over the soil, whose comb put rows a quarter
     spacing apart (9.5 % found). Cut at four of the soil's own spreads, the
     seedlings give the rows."""
-    from sitl.field import make_field
-    from sitl.field_cloud import sample_cloud
-    from sitl.field_family import family_spec
-
-    spec = family_spec(13, "sfm", 600_000)
+    spec, sc = _family_cloud(13, "sfm", 600_000)
     assert spec.height_m[1] < 0.1 and spec.n_rows == 5
-    sc = sample_cloud(make_field(spec))
-    pm = _locate_with_planter(sc, spec)
-    assert len(pm.rows) == spec.n_rows
-    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
-    score = _score(pm, sc, spec)
-    assert score.found >= 0.95 and score.precision >= 0.95
+    _assert_rows_scale_and_map(_locate_with_planter(sc, spec), sc, spec, 0.95)
 
 
 def test_a_base_without_soil_is_read_on_the_rows():
@@ -380,17 +386,14 @@ def test_a_base_without_soil_is_read_on_the_rows():
 
 def test_seedlings_on_a_slope_with_their_soil_cut_give_their_map():
     """5 cm seedlings in eight rows on a 5.4 degree slope, the soil cut 8 mm over
-    the ground (development family seed 19, TLS-like): read without soil, the
-    base through each cell's lowest points was smoothed across empty cells
-    between the rows and stood off the slope (65 % found); read on the rows and
-    drawn straight between them it holds."""
-    from sitl.field import make_field
-    from sitl.field_cloud import sample_cloud
-    from sitl.field_family import family_spec
-
-    spec = family_spec(19, "tls", 600_000)
+    the ground (development family seed 19, TLS-like), read without soil. Along
+    the fitted plane's axis (the slope's) its rows did not comb and the map was
+    refused; along the levelled sensor's +z they do. The base through each
+    cell's lowest points, smoothed across the empty cells between the rows,
+    stood off the slope (65 % found); read on the rows and drawn straight
+    between them it holds."""
+    spec, sc = _family_cloud(19, "tls", 600_000)
     assert spec.soil_cut_m and spec.height_m[1] < 0.06 and spec.slope_deg > 5
-    sc = sample_cloud(make_field(spec))
     pm = _locate_with_planter(sc, spec)
     assert pm.stats["height_base"] == "stalk bases"
     score = _score(pm, sc, spec)
