@@ -360,11 +360,12 @@ def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -
         # smoothed over, off a slope); where something does (the soil, read as
         # absent), the cells' base is kept
         rows_base = ground.fit_row_base(al[idx], row_y, cfg.row_spacing_m, cell)
-        low = al[idx, 2] - rows_base.height_at(al[idx, 0], al[idx, 1]) < LOW_M
-        d = np.min(np.abs(al[idx][low, 1:2] - np.asarray(row_y)[None, :]), axis=1)
-        between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
-        if between < ROWS_BASE_BETWEEN:
-            surf = rows_base
+        if rows_base is not None:
+            low = al[idx, 2] - rows_base.height_at(al[idx, 0], al[idx, 1]) < LOW_M
+            d = np.min(np.abs(al[idx][low, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+            between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
+            if between < ROWS_BASE_BETWEEN:
+                surf = rows_base
     al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
     band = max(2 * surf.sigma_m, 0.005)
     plant_mask = al[:, 2] > band

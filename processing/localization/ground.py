@@ -148,7 +148,7 @@ def fit_base_surface(xyz: np.ndarray, cell_m: float) -> SoilSurface:
 
 def fit_row_base(
     xyz: np.ndarray, row_y: np.ndarray, row_spacing_m: float, cell_m: float
-) -> SoilSurface:
+) -> SoilSurface | None:
     """Where the soil is absent: the stalks' base along each row, and between the
     rows a straight line from one row's base to the next (soil between two rows
     is as smooth as the rows' bases tell; nothing else in the cloud shows it).
@@ -156,9 +156,10 @@ def fit_row_base(
     Along a row, the base of each cell (``cell_m`` long, a quarter spacing to
     either side of the row line) is its points' 2nd percentile, above the odd
     stray point (in tall maize, where leaves far outnumber a stalk's points,
-    that is a few cm up the stalk); a cell without a plant holds its neighbours' leaves only, so a
-    running median over three cells drops it, and cells without points take the
-    line between their neighbours."""
+    that is a few cm up the stalk); a cell without a plant holds its
+    neighbours' leaves only, so a running median over three cells drops it, and
+    cells without points take the line between their neighbours. None where no
+    row holds two cells of points."""
     row_y = np.sort(np.asarray(row_y, float))
     x0, x1 = float(xyz[:, 0].min()), float(xyz[:, 0].max())
     y0, y1 = float(xyz[:, 1].min()), float(xyz[:, 1].max())
@@ -189,7 +190,7 @@ def fit_row_base(
         profiles.append(np.interp(np.arange(nx), have, med))
     good = [i for i, p in enumerate(profiles) if np.isfinite(p).all()]
     if not good:
-        raise ValueError("no row holds enough points for its base")
+        return None
     prof = np.array([profiles[i] for i in good])  # (rows, nx)
     ry = row_y[good]
     ny = int((y1 - y0) / cell_m) + 1

@@ -379,6 +379,8 @@ def test_a_base_without_soil_is_read_on_the_rows():
     # a cell's 2nd percentile, counted with the leaves over it, sits some cm up
     # its stalks; the slope and the missing plant are followed
     assert np.abs(surf.height_at(gx.ravel(), gy.ravel()) - truth).max() < 0.15
+    # too few points on every row: no base from them
+    assert ground.fit_row_base(xyz[:3], rows_y, 1.0, 0.5) is None
     # the cell-grid base is lifted between the rows by the leaves
     grid = ground.fit_base_surface(xyz, 0.5)
     assert np.abs(grid.height_at(gx.ravel(), gy.ravel()) - truth).max() > 0.3
