@@ -159,7 +159,7 @@ def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
 
 
 def _rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
-    """The rows of the crop over ``plane``: (rows, their comb's power, e1, e2)."""
+    """The rows of the crop over ``plane``, and their comb's power."""
     e1, e2 = plane_basis(plane.normal)
     h = plane.heights(sample)
     uv_all = np.column_stack([sample @ e1, sample @ e2])
@@ -192,7 +192,7 @@ def _rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
             rs, best = found, power
     if _no_rows(rs):
         raise LocateError(NO_ROWS)
-    return rs, best, e1, e2
+    return rs, best
 
 
 def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
@@ -215,8 +215,9 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
                 errors.append(exc)
         if not tried:
             raise errors[0]
-        plane, rs, _, e1, e2 = max(tried, key=lambda t: t[2])
+        plane, rs, _ = max(tried, key=lambda t: t[2])
         n = plane.normal
+        e1, e2 = plane_basis(n)
     upm = (
         rs.spacing / cfg.row_spacing_m
         if cfg.units == "auto"
@@ -300,6 +301,15 @@ LOW_M = 0.05
 ROWS_BASE_BETWEEN = 0.4
 
 
+def _share_between_rows(y: np.ndarray, row_y, row_spacing_m: float) -> float:
+    """The share of points (their y across the rows) in the middle half between
+    the rows: over a quarter spacing from every row line; 1 with no points."""
+    if not len(y):
+        return 1.0
+    d = np.min(np.abs(np.asarray(y)[:, None] - np.asarray(row_y)[None, :]), axis=1)
+    return float(np.mean(d > row_spacing_m / 4))
+
+
 def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
     """K-means soil clusters, the soil surface under them; ``al``'s z becomes the
     height over the soil. Without soil: the base under the stalks' lowest points.
@@ -309,8 +319,7 @@ def separate_soil(al: np.ndarray, cfg: LocateConfig, rng, row_y=None) -> Soil:
         return base_without_soil(al, cfg, clusters, row_y)
     if cfg.soil == "auto" and row_y is not None and len(row_y):
         low = al[clusters.surface[labels]][:: max(1, len(al) // 400_000)]
-        d = np.min(np.abs(low[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
-        between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
+        between = _share_between_rows(low[:, 1], row_y, cfg.row_spacing_m)
         if between < SOIL_BETWEEN_ROWS:
             raise LocateError(
                 f"{NO_PLANTS}: the lowest points stand on the rows only "
@@ -352,20 +361,21 @@ def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -
     if len(idx) > 2_000_000:
         idx = idx[:: len(idx) // 2_000_000 + 1]
     cell = max(0.05, cfg.row_spacing_m / 2)
-    surf = ground.fit_base_surface(al[idx], cell_m=cell)
+    surf = None
     if row_y is not None and len(row_y):
-        # and through the rows' stalks, drawn straight between the rows: where
+        # through the rows' stalks, drawn straight between the rows: where
         # nothing low stands between the rows (the soil cut away) the cells
         # there hold leaves only (a metre up in tall maize) or nothing (then
         # smoothed over, off a slope); where something does (the soil, read as
-        # absent), the cells' base is kept
+        # absent), the cells' base is taken
         rows_base = ground.fit_row_base(al[idx], row_y, cfg.row_spacing_m, cell)
         if rows_base is not None:
             low = al[idx, 2] - rows_base.height_at(al[idx, 0], al[idx, 1]) < LOW_M
-            d = np.min(np.abs(al[idx][low, 1:2] - np.asarray(row_y)[None, :]), axis=1)
-            between = float(np.mean(d > cfg.row_spacing_m / 4)) if len(d) else 1.0
-            if between < ROWS_BASE_BETWEEN:
+            y_low = al[idx][low, 1]
+            if _share_between_rows(y_low, row_y, cfg.row_spacing_m) < ROWS_BASE_BETWEEN:
                 surf = rows_base
+    if surf is None:
+        surf = ground.fit_base_surface(al[idx], cell_m=cell)
     al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
     band = max(2 * surf.sigma_m, 0.005)
     plant_mask = al[:, 2] > band

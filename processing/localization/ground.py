@@ -136,14 +136,19 @@ def fit_base_surface(xyz: np.ndarray, cell_m: float) -> SoilSurface:
     ix = ((xyz[:, 0] - x0) / cell_m).astype(np.int64)
     iy = ((xyz[:, 1] - y0) / cell_m).astype(np.int64)
     nx = int(ix.max()) + 1
-    flat = iy * nx + ix
-    order = np.lexsort((xyz[:, 2], flat))
-    f = flat[order]
-    starts = np.flatnonzero(np.r_[True, f[1:] != f[:-1]])
-    counts = np.diff(np.r_[starts, len(f)])
-    pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
-    low = xyz[pick[counts >= 5]]  # a cell with a handful of points tells nothing
+    low = xyz[_cell_lows(xyz[:, 2], iy * nx + ix)]
     return fit_soil_surface(low, cell_m, smooth_cells=1.5)
+
+
+def _cell_lows(z: np.ndarray, cell: np.ndarray) -> np.ndarray:
+    """Index of each cell's low point: its 2nd percentile of ``z``, above the odd
+    stray point; only cells of 5 points or more (a handful tells nothing)."""
+    order = np.lexsort((z, cell))
+    c = cell[order]
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    counts = np.diff(np.r_[starts, len(c)])
+    pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
+    return pick[counts >= 5]
 
 
 def fit_row_base(
@@ -174,13 +179,8 @@ def fit_row_base(
         z, cells = xyz[sel, 2], ix[sel]
         low = np.full(nx, np.nan)
         if len(z):
-            order = np.lexsort((z, cells))
-            c = cells[order]
-            starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-            counts = np.diff(np.r_[starts, len(c)])
-            pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
-            ok = counts >= 5  # a cell with a handful of points tells nothing
-            low[c[starts][ok]] = z[pick][ok]
+            pick = _cell_lows(z, cells)
+            low[cells[pick]] = z[pick]
         have = np.flatnonzero(np.isfinite(low))
         if len(have) < 2:
             profiles.append(low)

@@ -247,7 +247,7 @@ def _score(pm, sc, spec):
     return score_map(pm.plants, sc.truth, gate, spec.units_per_m)
 
 
-def _family_cloud(seed: int, sensing: str, points: int):
+def _family_cloud(seed: int, sensing: str | None, points: int):
     """A development field of the family, and its sampled cloud."""
     from sitl.field import make_field
     from sitl.field_cloud import sample_cloud
@@ -271,15 +271,8 @@ def test_three_rows_of_seedlings_keep_their_spacing():
     clearest at half the row spacing, its lines between the rows carry no crop, so
     the rows stand two comb steps apart and the scale follows the rows (it was
     half before)."""
-    import numpy as np
-
-    from sitl.field import make_field
-    from sitl.field_cloud import sample_cloud
-    from sitl.field_family import family_spec
-
-    spec = family_spec(0, "sfm", 600_000)
+    spec, sc = _family_cloud(0, "sfm", 600_000)
     assert spec.n_rows == 3 and spec.height_m[1] < 0.1
-    sc = sample_cloud(make_field(spec))
     pm = _locate_with_planter(sc, spec)
     assert len(pm.rows) == 3
     # the scale from the tops' comb: each leaning top blurs it a little
@@ -310,13 +303,8 @@ def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
     ratio of seed to row spacing tells them apart."""
     import math
 
-    from sitl.field import make_field
-    from sitl.field_cloud import sample_cloud
-    from sitl.field_family import family_spec
-
-    spec = family_spec(40, None, 1_000_000)
+    spec, sc = _family_cloud(40, None, 1_000_000)
     assert 0.7 < spec.seed_spacing_m / spec.row_spacing_m < 0.9
-    sc = sample_cloud(make_field(spec))
     pm = _locate_with_planter(sc, spec)
     d = sc.plot_to_cloud[:3, :3] @ np.array([1.0, 0.0, 0.0])  # the rows' direction
     true_deg = math.degrees(math.atan2(d[1], d[0]))
