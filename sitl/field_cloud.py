@@ -256,6 +256,19 @@ def _tof_effects(fld: Field, xyz, rgb, n_plant: int, rng):
     return xyz, rgb
 
 
+def _thin_weeds(xyz, rgb, fld: Field, budget: int, plant_area: float, rng):
+    """Weeds take at most their share of the non-soil points, by the same
+    height-squared measure the plants' points are shared by: a sparse cloud
+    thins every plant alike, where a weed's fixed count of points would leave the
+    crop without any (a cloud of 100 k points with 7 weeds per square metre)."""
+    area = sum(w.height_m**2 for w in fld.weeds)
+    cap = int(max(budget, 0) * area / max(area + plant_area, 1e-12))
+    if len(xyz) <= cap:
+        return xyz, rgb
+    keep = rng.choice(len(xyz), cap, replace=False)
+    return xyz[keep], rgb[keep]
+
+
 def sample_cloud(fld: Field) -> SampledCloud:
     """Sample the field's cloud, transform it into the cloud frame, shuffle it."""
     spec = fld.spec
@@ -263,8 +276,11 @@ def sample_cloud(fld: Field) -> SampledCloud:
     n_out = int(spec.n_points * spec.outlier_fraction)
     n_soil = int(spec.n_points * spec.soil_fraction)  # the plants' share is the rest
     weeds_xyz, weeds_rgb = _sample_weeds(fld, rng)
-    n_plants = max(spec.n_points - n_soil - n_out - len(weeds_xyz), 0)
     area = np.array([p.height_m**2 for p in fld.plants])
+    weeds_xyz, weeds_rgb = _thin_weeds(
+        weeds_xyz, weeds_rgb, fld, spec.n_points - n_soil - n_out, area.sum(), rng
+    )
+    n_plants = max(spec.n_points - n_soil - n_out - len(weeds_xyz), 0)
     per_plant = rng.multinomial(n_plants, area / area.sum()) if len(area) else []
     xyz_parts, rgb_parts = [], []
     for p, k in zip(fld.plants, per_plant):

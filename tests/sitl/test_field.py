@@ -105,3 +105,22 @@ def test_family_fields_are_seeded_and_span_the_family(tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "truth.csv").exists() and (tmp_path / "cloud.ply").exists()
+
+
+def test_weeds_leave_the_crop_its_points_in_a_sparse_cloud():
+    """Weeds take their share of a sparse cloud by size, as the plants do: tall corn
+    among many small weeds keeps most of the non-soil points (a weed's own count
+    of points once left 130 k-point clouds without any corn)."""
+    spec = PRESETS["cloud1"].with_(n_points=120_000, weeds_per_m2=8.0, seed=3)
+    fld = make_field(spec)
+    sc = sample_cloud(fld)
+    assert len(fld.weeds) > 100
+    m = np.linalg.inv(sc.plot_to_cloud)
+    p = np.c_[sc.xyz, np.ones(len(sc.xyz))] @ m.T
+    over = p[:, 2] - fld.ground.height(p[:, 0], p[:, 1])
+    # weeds stand under 16 cm; the corn (58-82 cm) holds the points above 0.3 m
+    weed_area = sum(w.height_m**2 for w in fld.weeds)
+    corn_area = sum(q.height_m**2 for q in fld.plants)
+    crop = int(np.count_nonzero(over > 0.3))
+    non_soil = int(np.count_nonzero(over > 0.03))
+    assert crop > 0.5 * corn_area / (corn_area + weed_area) * non_soil
