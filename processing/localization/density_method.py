@@ -216,6 +216,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "soil_sigma_m": round(sl.surface.sigma_m, 4) if sl.surface else None,
         "height_base": sl.base,
         "hough_contrast": round(rs.hough_contrast, 4),
+        "hough_slices_agreeing": rs.slices_agreeing,
         "row_tolerance_m": round(tol, 4),
         "density_maxima": len(peaks),
         "after_radius_filter": len(kept),

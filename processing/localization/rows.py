@@ -39,6 +39,7 @@ class RowSet:
     hough_contrast: float
     row_weights: np.ndarray  # crop density of each row, relative to the strongest
     comb_spacing: float = 0.0  # the spacing of the comb alone, before the rows' fit
+    slices_agreeing: int = 1  # height slices of the crop that comb alike (field_frame)
 
 
 def _histogram(r: np.ndarray, lo: float, width: float) -> np.ndarray:

@@ -86,6 +86,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "soil_sigma_m": round(sl.surface.sigma_m, 4) if sl.surface else None,
         "height_base": sl.base,
         "hough_contrast": round(rs.hough_contrast, 4),
+        "hough_slices_agreeing": rs.slices_agreeing,
         "row_tolerance_m": round(tol, 4),
         "vote_height_cap_m": round(z_cap, 4),
         "canopy_height_p95_m": round(sl.canopy_m, 4),

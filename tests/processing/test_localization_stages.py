@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from processing.evaluate import evaluate, score_map
+from processing.localization import field_frame as ff
 from processing.localization import ground, rows, soil, stems, voting
 
 RNG = np.random.default_rng(1)
@@ -388,3 +389,43 @@ def test_seedlings_on_a_slope_with_their_soil_cut_give_their_map():
     assert pm.stats["height_base"] == "stalk bases"
     score = _score(pm, sc, spec)
     assert score.found >= 0.95 and score.precision >= 0.95
+
+
+def test_a_tall_canopys_height_slices_agree_on_its_rows():
+    """1.9-2.6 m maize in rows 0.49 m apart (development family seed 14, ToF-like):
+    the leaves cross the rows at every height and no comb is clear (all the crop
+    0.03, each fifth of its heights 0.05-0.06). Three of the five slices comb at one
+    angle and spacing, so the rows are read on them (it was refused: no crop rows)."""
+    spec, sc = _family_cloud(14, "tof", 600_000)
+    assert spec.height_m[0] > 1.8 and spec.row_spacing_m < 0.5
+    pm = _locate_with_planter(sc, spec)
+    assert pm.stats["hough_slices_agreeing"] >= 3
+    assert pm.stats["hough_contrast"] < ff.MIN_COMB
+    assert len(pm.rows) == spec.n_rows
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    assert _score(pm, sc, spec).precision >= 0.9
+
+
+def test_plants_strewn_at_random_have_no_agreeing_slices():
+    """Tall plants with leaves, strewn at random: the same plants stand in every
+    slice, yet their chance combs differ in angle or spacing from slice to slice,
+    or have too few lines; no rows are read from their agreement."""
+    from processing.localization.config import LocateConfig
+
+    rng = np.random.default_rng(5)
+    parts = []
+    for x, y in rng.uniform(0, 4, (150, 2)):
+        z = rng.uniform(0, 1.5, 300)
+        a = rng.uniform(0, 2 * np.pi, 300)
+        parts.append(np.c_[x + 0.008 * np.cos(a), y + 0.008 * np.sin(a), z])
+        for _ in range(6):
+            az, z0, length = rng.uniform(0, 2 * np.pi), rng.uniform(0.45, 1.5), 0.5
+            t = rng.uniform(0, 1, 150)
+            lift = z0 + 0.3 * length * t - 0.6 * length * t**2
+            parts.append(
+                np.c_[x + t * length * np.cos(az), y + t * length * np.sin(az), lift]
+            )
+    crop = np.vstack(parts)
+    uv, hk = crop[:, :2], crop[:, 2]
+    s_range = ff._spacing_range(uv, LocateConfig())
+    assert ff._agreeing_slices(uv, hk, s_range) is None
