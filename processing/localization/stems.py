@@ -11,6 +11,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 MAX_LEAN = np.tan(np.radians(25.0))
+GAP_SHARE = 0.25  # a quarter of the height climbed: two or three internodes of a maize plant
+GAP_POINTS = 5.0  # points strewn evenly leave a gap five spacings long once in 150
 
 
 @dataclass(frozen=True)
@@ -162,10 +164,18 @@ def _track_top(
     p = p[order]
     edges = np.searchsorted(p[:, 2], np.arange(0.0, p[-1, 2] + 2 * dz, dz))
     cx, cy, vx, vy = ax, ay, bx, by
-    gap_allowed = max(3, int(np.ceil(0.12 / dz)))
     empty, taken = 0, []
     for k in range(len(edges) - 1):
         z = (k + 0.5) * dz
+        # a gap the stalk may cross unseen: 12 cm, a share of the height climbed
+        # (a leaf that hides the stalk, or a patch the sensor lost, spans a share
+        # of the plant's internodes, which grow with it), or GAP_POINTS of the
+        # track's own spacing between points (a sparse cloud's stalk is a few
+        # points a decimetre), whichever is most
+        n_taken = sum(len(t) for t in taken)
+        spacing = z / n_taken if n_taken else 0.0
+        gap_m = max(0.12, GAP_SHARE * z, GAP_POINTS * spacing)
+        gap_allowed = max(3, int(np.ceil(gap_m / dz)))
         sl = p[edges[k] : edges[k + 1]]
         px, py = ax + bx * z, ay + by * z  # the fitted axis
         if z > z_cap:  # above the fit: follow the points

@@ -213,6 +213,27 @@ def test_stem_base_from_a_leaning_stalk():
     assert abs(s.height_m - 0.6) < 0.02 or s.height_m <= 0.6
 
 
+def test_a_sparse_tall_stalk_is_followed_to_its_top():
+    """A 1.8 m stalk seen as a few points a decimetre (a sparse cloud of tall
+    maize), with gaps of 25 cm where leaves hide it and a whorl at its top: the
+    track crosses the gaps (a fixed 12 cm allowance stopped it at the first, half a
+    metre up) and ends at the whorl, not on a neighbour's leaf 40 cm higher."""
+    rng = np.random.default_rng(4)
+    z = rng.uniform(0.02, 1.8, 60)
+    z = z[~(((z > 0.45) & (z < 0.7)) | ((z > 1.1) & (z < 1.35)))]
+    th = rng.uniform(0, 2 * np.pi, len(z))
+    stalk = np.c_[1.0 + 0.01 * np.cos(th), 1.0 + 0.01 * np.sin(th), z]
+    whorl = np.c_[1.0 + rng.normal(0, 0.02, (30, 2)), rng.uniform(1.7, 1.8, 30)]
+    neighbour = np.c_[
+        1.3 + rng.uniform(-0.3, 0.0, 40),
+        1.0 + rng.normal(0, 0.01, 40),
+        np.full(40, 2.2),
+    ]
+    pp = stems.PlantPoints(np.vstack([stalk, whorl, neighbour]))
+    s = stems.measure_stem(pp, 1.0, 1.0, 0.03, 0.45, (0.02, 0.1), True, 0.04, 0.08, 1.9)
+    assert 1.65 < s.height_m <= 1.81
+
+
 def test_supported_top_ignores_a_floating_outlier():
     z = np.concatenate([RNG.uniform(0, 0.5, 500), [1.4]])
     assert abs(stems.supported_top(z) - 0.5) < 0.01
