@@ -427,7 +427,7 @@ def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -
     if len(idx) > 2_000_000:
         idx = idx[:: len(idx) // 2_000_000 + 1]
     cell = max(0.05, cfg.row_spacing_m / 2)
-    surf = None
+    surf, rows_base = None, None
     if row_y is not None and len(row_y):
         # through the rows' stalks, drawn straight between the rows: where
         # nothing low stands between the rows (the soil cut away) the cells
@@ -442,6 +442,11 @@ def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -
                 surf = rows_base
     if surf is None:
         surf = ground.fit_base_surface(al[idx], cell_m=cell)
+        # the low points between the rows were no soil where the cells' base
+        # through them spreads more than a soil's relief: weeds and the lowest
+        # leaves stand a decimetre and more, a soil is as smooth as it is tilled
+        if rows_base is not None and surf.sigma_m > LOW_M:
+            surf = rows_base
     al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])
     band = max(2 * surf.sigma_m, 0.005)
     plant_mask = al[:, 2] > band

@@ -29,6 +29,9 @@ class Plane:
 
 
 REACH_PCT = 0.5  # % of points at each end left out of the plants' reach
+SUPPORT_POINTS = (
+    5  # a stalk's bottom holds five points within its window; a stray point, one
+)
 
 
 def fit_ground_plane(
@@ -151,6 +154,32 @@ def _cell_lows(z: np.ndarray, cell: np.ndarray) -> np.ndarray:
     return pick[counts >= 5]
 
 
+def _supported_lows(z: np.ndarray, cell: np.ndarray, k: int = SUPPORT_POINTS):
+    """Index of each cell's lowest supported point: the lowest with ``k`` of the
+    cell's points within a window above it, the window 2 cm or, in a cell too
+    sparse for that, 1.5 times the span ``k`` of its points take in the middle
+    half of its heights (a stray point far below does not widen it). A stray
+    point below a stalk (a flying pixel, range noise) has no such support; a
+    stalk's bottom does, however many leaves the cell holds over it (a
+    percentile of the cell's points climbs the stalk by a share of its height
+    when the leaves outnumber it). Only cells of ``k`` points or more."""
+    order = np.lexsort((z, cell))
+    c, zs = cell[order], z[order]
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    counts = np.diff(np.r_[starts, len(c)])
+    q1 = zs[starts + ((counts - 1) * 0.25).astype(np.int64)]
+    q3 = zs[starts + ((counts - 1) * 0.75).astype(np.int64)]
+    window = np.maximum(0.02, 1.5 * k * (q3 - q1) / np.maximum(counts / 2, 1))
+    w = np.repeat(window, counts)
+    # within a cell z is sorted; cells are far apart on this key
+    key = c.astype(np.float64) * (4.0 * (np.ptp(zs) + w.max()) + 1.0) + zs
+    n_above = np.searchsorted(key, key + w, side="right") - np.arange(len(key))
+    first = np.where(n_above >= k, np.arange(len(key)), len(key))
+    pick = np.minimum.reduceat(first, starts)
+    ok = (counts >= k) & (pick < np.r_[starts[1:], len(key)])
+    return order[pick[ok]]
+
+
 def fit_row_base(
     xyz: np.ndarray, row_y: np.ndarray, row_spacing_m: float, cell_m: float
 ) -> SoilSurface | None:
@@ -159,9 +188,8 @@ def fit_row_base(
     is as smooth as the rows' bases tell; nothing else in the cloud shows it).
 
     Along a row, the base of each cell (``cell_m`` long, a quarter spacing to
-    either side of the row line) is its points' 2nd percentile, above the odd
-    stray point (in tall maize, where leaves far outnumber a stalk's points,
-    that is a few cm up the stalk); a cell without a plant holds its
+    either side of the row line) is its lowest supported point
+    (``_supported_lows``), above the odd stray point; a cell without a plant holds its
     neighbours' leaves only, so a running median over three cells drops it, and
     cells without points take the line between their neighbours. None where no
     row holds two cells of points."""
@@ -179,7 +207,7 @@ def fit_row_base(
         z, cells = xyz[sel, 2], ix[sel]
         low = np.full(nx, np.nan)
         if len(z):
-            pick = _cell_lows(z, cells)
+            pick = _supported_lows(z, cells)
             low[cells[pick]] = z[pick]
         have = np.flatnonzero(np.isfinite(low))
         if len(have) < 2:

@@ -11,7 +11,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 MAX_LEAN = np.tan(np.radians(25.0))
-GAP_SHARE = 0.25  # a quarter of the height climbed: two or three internodes of a maize plant
+GAP_SHARE = (
+    0.25  # a quarter of the height climbed: two or three internodes of a maize plant
+)
 GAP_POINTS = 5.0  # points strewn evenly leave a gap five spacings long once in 150
 
 

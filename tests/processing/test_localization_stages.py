@@ -386,9 +386,10 @@ def test_a_base_without_soil_is_read_on_the_rows():
     gx, gy = np.meshgrid(np.linspace(0.3, 3.7, 12), np.linspace(0.5, 2.5, 9))
     truth = base(gx.ravel(), gy.ravel())
     surf = ground.fit_row_base(xyz, rows_y, 1.0, 0.5)
-    # a cell's 2nd percentile, counted with the leaves over it, sits some cm up
-    # its stalks; the slope and the missing plant are followed
-    assert np.abs(surf.height_at(gx.ravel(), gy.ravel()) - truth).max() < 0.15
+    # each cell's lowest supported point is its stalks' bottom (its 2nd
+    # percentile, counted with the leaves over it, stood 10 cm up them); the
+    # slope and the missing plant are followed
+    assert np.abs(surf.height_at(gx.ravel(), gy.ravel()) - truth).max() < 0.03
     # too few points on every row: no base from them
     assert ground.fit_row_base(xyz[:3], rows_y, 1.0, 0.5) is None
     # the cell-grid base is lifted between the rows by the leaves
@@ -450,3 +451,62 @@ def test_plants_strewn_at_random_have_no_agreeing_slices():
     uv, hk = crop[:, :2], crop[:, 2]
     s_range = ff._spacing_range(uv, LocateConfig())
     assert ff._agreeing_slices(uv, hk, s_range) is None
+
+
+def test_a_cells_low_is_its_stalks_bottom_under_many_leaves():
+    """A row cell of a cloud without soil: a stalk from 2.5 cm up to 0.7 m, ten
+    times as many leaf points over 0.3 m, two stray points far below. The cell's
+    low is the stalk's bottom (its 2nd percentile stood 10 cm up the stalk);
+    a cell too sparse for a 2 cm window widens it."""
+    rng = np.random.default_rng(8)
+    stalk = rng.uniform(0.025, 0.7, 300)
+    leaves = rng.uniform(0.3, 0.7, 3000)
+    z = np.concatenate([stalk, leaves, [-0.25, -0.4]])
+    cell = np.zeros(len(z), np.int64)
+    pick = ground._supported_lows(z, cell)
+    assert len(pick) == 1 and 0.02 < z[pick[0]] < 0.035
+    assert np.percentile(z, 2) > 0.08
+    sparse = np.concatenate([rng.uniform(0.03, 1.8, 40), [-0.3]])
+    both = np.concatenate([z, sparse])
+    cells = np.r_[cell, np.ones(len(sparse), np.int64)]
+    pick = ground._supported_lows(both, cells)
+    assert len(pick) == 2 and 0.02 < both[pick[1]] < 0.15
+
+
+def test_weeds_between_rows_without_soil_do_not_make_a_base():
+    """Stalks on three rows with their soil cut away, and weeds 4-16 cm tall
+    between the rows: half the low points stand between the rows, as a soil's
+    would, but a base through them spreads a decimetre, which no tilled soil does;
+    the base is the rows' (it was the cells', 20 cm high under 1.5 m maize, in
+    development TLS 23)."""
+    from processing.localization import soil as soil_mod
+    from processing.localization.config import LocateConfig
+
+    rng = np.random.default_rng(6)
+    rows_y = np.array([0.6, 1.8, 3.0])
+    pts = []
+    for ry in rows_y:
+        for x in np.arange(0.1, 4.0, 0.2):
+            z = rng.uniform(0.02, 1.5, 300)
+            pts.append(
+                np.c_[x + rng.normal(0, 0.008, 300), ry + rng.normal(0, 0.008, 300), z]
+            )
+    leaves = np.c_[rng.uniform(0, 4, 20_000), rng.uniform(0.3, 3.3, 20_000)]
+    pts.append(np.c_[leaves, rng.uniform(0.5, 1.5, 20_000)])
+    for _ in range(15):  # weeds between the rows, many cells without any
+        cx, cy = rng.uniform(0, 4), rng.choice(rows_y[:-1]) + rng.uniform(0.3, 0.9)
+        h = rng.uniform(0.04, 0.16)
+        r = 0.8 * h * np.sqrt(rng.random(200))
+        th = rng.uniform(0, 2 * np.pi, 200)
+        pts.append(
+            np.c_[cx + r * np.cos(th), cy + r * np.sin(th), rng.uniform(0.02, h, 200)]
+        )
+    al = np.vstack(pts)
+    cfg = LocateConfig(row_spacing_m=1.2, seed_spacing_m=0.2, soil="absent")
+    clusters, _ = soil_mod.cluster_heights(
+        al[:, 2], cfg.height_clusters, np.random.default_rng(0)
+    )
+    sl = ff.base_without_soil(al.copy(), cfg, clusters, rows_y)
+    gx, gy = np.meshgrid(np.linspace(0.3, 3.7, 8), rows_y)
+    assert np.abs(sl.surface.height_at(gx.ravel(), gy.ravel())).max() < 0.05
+    assert ground.fit_base_surface(al, 0.6).sigma_m > ff.LOW_M
