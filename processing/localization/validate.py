@@ -49,9 +49,9 @@ def validate_stems(
         # tightly than vote peaks
         "off_row": lat > max(row_tolerance_m, 4 * sigma),
         # a weak peak closer to a much stronger plant than a planter puts seeds
-        # (closer than 3/4 of a seed spacing, or a little farther if far weaker)
-        "leaf_of_neighbour": dominated(xy, votes, 0.75 * seed_spacing_m)
-        | dominated(xy, votes, 1.0 * seed_spacing_m, ratio=0.55),
+        # (closer than 3/4 of a seed spacing: one gap in five at a planter's
+        # spacing CV of 0.3; farther, the row prior weighs the gap by itself)
+        "leaf_of_neighbour": dominated(xy, votes, 0.75 * seed_spacing_m),
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}

@@ -510,3 +510,22 @@ def test_weeds_between_rows_without_soil_do_not_make_a_base():
     gx, gy = np.meshgrid(np.linspace(0.3, 3.7, 8), rows_y)
     assert np.abs(sl.surface.height_at(gx.ravel(), gy.ravel())).max() < 0.05
     assert ground.fit_base_surface(al, 0.6).sigma_m > ff.LOW_M
+
+
+def test_a_weak_plant_at_a_short_planters_gap_is_no_leaf():
+    """Plants 18 cm apart in a row, one with 40 % of its strong neighbour's votes
+    at 0.8 of the spacing from it (a planter's gap that short comes one time in
+    six): no rule rejects it, the row prior weighs its gap. A weak peak at half
+    the spacing of a strong plant is a leaf of it."""
+    from processing.localization import validate
+    from processing.localization.stems import Stem
+
+    xs = [0.0, 0.18, 0.36, 0.504, 0.72, 0.90, 1.08, 0.99]
+    votes = np.array([100, 95, 105, 40, 98, 102, 97, 30], float)
+    st = [Stem(x, 0.0, (0.0, 0.0), 0.5, 40, 10, 1.0) for x in xs]
+    ok, reasons, failed = validate.validate_stems(
+        st, votes, np.array([0.0]), 0.18, 0.05, soft=("leaf_of_neighbour",)
+    )
+    assert ok.all()
+    assert failed[3] == 0  # 0.8 spacing from the plant at 0.36
+    assert failed[7] == 1  # half a spacing from the plants at 0.90 and 1.08
