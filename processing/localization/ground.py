@@ -29,9 +29,8 @@ class Plane:
 
 
 REACH_PCT = 0.5  # % of points at each end left out of the plants' reach
-SUPPORT_POINTS = (
-    5  # a stalk's bottom holds five points within its window; a stray point, one
-)
+# a stalk's bottom holds five points within its window; a stray point, one
+SUPPORT_POINTS = 5
 
 
 def fit_ground_plane(

@@ -11,9 +11,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 MAX_LEAN = np.tan(np.radians(25.0))
-GAP_SHARE = (
-    0.25  # a quarter of the height climbed: two or three internodes of a maize plant
-)
+# a quarter of the height climbed: two or three internodes of a maize plant
+GAP_SHARE = 0.25
 GAP_POINTS = 5.0  # points strewn evenly leave a gap five spacings long once in 150
 
 
@@ -166,7 +165,7 @@ def _track_top(
     p = p[order]
     edges = np.searchsorted(p[:, 2], np.arange(0.0, p[-1, 2] + 2 * dz, dz))
     cx, cy, vx, vy = ax, ay, bx, by
-    empty, taken = 0, []
+    empty, taken, n_taken = 0, [], 0
     for k in range(len(edges) - 1):
         z = (k + 0.5) * dz
         # a gap the stalk may cross unseen: 12 cm, a share of the height climbed
@@ -174,7 +173,6 @@ def _track_top(
         # of the plant's internodes, which grow with it), or GAP_POINTS of the
         # track's own spacing between points (a sparse cloud's stalk is a few
         # points a decimetre), whichever is most
-        n_taken = sum(len(t) for t in taken)
         spacing = z / n_taken if n_taken else 0.0
         gap_m = max(0.12, GAP_SHARE * z, GAP_POINTS * spacing)
         gap_allowed = max(3, int(np.ceil(gap_m / dz)))
@@ -195,6 +193,7 @@ def _track_top(
             continue
         empty = 0
         taken.append(sl[m, 2])
+        n_taken += len(taken[-1])
         if z > z_cap:
             nx, ny = float(np.mean(sl[m, 0])), float(np.mean(sl[m, 1]))
             nx, ny = 0.5 * (nx + px), 0.5 * (ny + py)  # damped: leaves pull a little
