@@ -6,7 +6,6 @@ without soil, the base through the stalks' lowest points.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from contextlib import contextmanager
@@ -30,13 +29,6 @@ GRID_RATIO = 0.5  # seeds at least half as far apart as the rows make a grid of
 CROP_SIGMAS = 4.0  # a normal soil point stands this far over the soil 3 times in 1e5
 LOW_CUT = 0.7  # the soil's own cut is tried where it is this much lower, or more
 CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
-# a canopy's height slices: five, so that three agreeing are a majority of slices
-# each still a fifth of the crop (thousands of points in a sampled cloud)
-N_SLICES = 5
-MIN_AGREEING = 3
-AGREE_DEG = 2.0  # rows are straight to a degree or two over a plot (a planter's pass)
-AGREE_SPACING = 0.04  # and evenly spaced within a few percent (the planter's bar)
-AGREE_ROWS = 4  # an outline or a clump combs at three lines or fewer
 STAGES = ("ground", "rows", "align", "soil", "votes", "extract", "stems", "output")
 
 NO_PLANTS = "no plants stand above the soil"
@@ -88,59 +80,7 @@ def _no_rows(rs) -> bool:
     return (
         rs is None
         or len(rs.offsets) < 2
-        or (rs.hough_contrast < MIN_COMB and rs.slices_agreeing < MIN_AGREEING)
-    )
-
-
-def _agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
-    """The rows that most of the crop's height slices comb alike, or None.
-
-    A tall canopy whose leaves cross the rows combs faintly at every height, each
-    slice under MIN_COMB. But the rows are the same at every height, and what
-    else combs a slice (a clump, the plot's outline at a few lines, leaves that
-    arch one way) is not: where MIN_AGREEING of N_SLICES slices comb at one
-    angle and spacing, with rows enough to be no outline, the rows are read on
-    the agreeing slices together."""
-    edges = np.percentile(hk, np.linspace(0, 100, N_SLICES + 1))
-    combs = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        part = (hk >= lo) & (hk <= hi)
-        if part.sum() < 300:
-            continue
-        rs = rows.find_rows(uv[part], s_range, uv_count=uv)
-        if rs is not None and len(rs.offsets) >= AGREE_ROWS:
-            combs.append((rs, part))
-    best = []
-    for ref, _ in combs:
-        group = [
-            (rs, part)
-            for rs, part in combs
-            if _same_rows(rs, ref.angle_rad, ref.spacing)
-        ]
-        if len(group) > len(best):
-            best = group
-    if len(best) < MIN_AGREEING:
-        return None
-    angle = float(np.median([rs.angle_rad for rs, _ in best]))
-    spacing = float(np.median([rs.spacing for rs, _ in best]))
-    part = np.logical_or.reduce([p for _, p in best])
-    rs = rows.find_rows(uv[part], s_range, uv_count=uv, angle=angle)
-    if rs is None or not _same_rows(rs, angle, spacing):
-        return None
-    log.info(
-        "rows: %d of %d height slices comb at %.4g (each under %.2f)",
-        len(best),
-        N_SLICES,
-        rs.spacing,
-        MIN_COMB,
-    )
-    return dataclasses.replace(rs, slices_agreeing=len(best))
-
-
-def _same_rows(rs, angle: float, spacing: float) -> bool:
-    da = abs((rs.angle_rad - angle + np.pi / 2) % np.pi - np.pi / 2)
-    return (
-        da <= np.radians(AGREE_DEG) and abs(rs.spacing / spacing - 1) <= AGREE_SPACING
+        or (rs.hough_contrast < MIN_COMB and rs.slices_agreeing < rows.MIN_AGREEING)
     )
 
 
@@ -218,7 +158,7 @@ def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
     if short or _no_rows(rs):
         rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
     if _no_rows(rs):
-        rs = _agreeing_slices(uv, hk, s_range) or rs
+        rs = rows.agreeing_slices(uv, hk, s_range) or rs
     if not _no_rows(rs):
         rs = _rows_not_seeds(rs, uv, s_range, cfg)
     return rs
@@ -442,9 +382,8 @@ def base_without_soil(al: np.ndarray, cfg: LocateConfig, clusters, row_y=None) -
                 surf = rows_base
     if surf is None:
         surf = ground.fit_base_surface(al[idx], cell_m=cell)
-        # the low points between the rows were no soil where the cells' base
-        # through them spreads more than a soil's relief: weeds and the lowest
-        # leaves stand a decimetre and more, a soil is as smooth as it is tilled
+        # the low points between the rows were no soil where the cells' base spreads
+        # more than a soil's relief: weeds and low leaves stand a decimetre and more
         if rows_base is not None and surf.sigma_m > LOW_M:
             surf = rows_base
     al[:, 2] -= surf.height_at(al[:, 0], al[:, 1])

@@ -7,16 +7,26 @@ spacing (the paper's Step 3). Pure functions over numpy arrays.
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
+log = logging.getLogger("processing")
 N_BINS = 4096
 MIN_PERIODS = 2.5  # a comb needs three rows; its outline's leakage has fewer periods
 # a row stands out from the ground beside it: a midline is a row only when it
 # carries this much more crop than the quarter lines on either side of it (a
 # uniform fill between rows gives 1; a row a quarter spacing wide at its base, 2)
 QUARTER_CONTRAST = 1.5
+# a canopy's height slices: five, so that three agreeing are a majority of slices
+# each still a fifth of the crop (thousands of points in a sampled cloud)
+N_SLICES = 5
+MIN_AGREEING = 3
+AGREE_DEG = 2.0  # rows are straight to a degree or two over a plot (a planter's pass)
+AGREE_SPACING = 0.04  # and evenly spaced within a few percent (the planter's bar)
+AGREE_ROWS = 4  # an outline or a clump combs at three lines or fewer
 
 
 def _extent(r: np.ndarray) -> float:
@@ -220,4 +230,52 @@ def find_rows(
     shift = centre[0] * np.cos(angle) + centre[1] * np.sin(angle)
     return RowSet(
         angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights), comb
+    )
+
+
+def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
+    """The rows that most of the crop's height slices comb alike, or None.
+
+    A tall canopy whose leaves cross the rows combs faintly at every height, each
+    slice under MIN_COMB. But the rows are the same at every height, and what
+    else combs a slice (a clump, the plot's outline at a few lines, leaves that
+    arch one way) is not: where MIN_AGREEING of N_SLICES slices comb at one
+    angle and spacing, with rows enough to be no outline, the rows are read on
+    the agreeing slices together."""
+    edges = np.percentile(hk, np.linspace(0, 100, N_SLICES + 1))
+    combs = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        part = (hk >= lo) & (hk <= hi)
+        if part.sum() < 300:
+            continue
+        rs = find_rows(uv[part], s_range, uv_count=uv)
+        if rs is not None and len(rs.offsets) >= AGREE_ROWS:
+            combs.append((rs, part))
+    best = []
+    for ref, _ in combs:
+        group = [
+            (rs, part)
+            for rs, part in combs
+            if same_rows(rs, ref.angle_rad, ref.spacing)
+        ]
+        if len(group) > len(best):
+            best = group
+    if len(best) < MIN_AGREEING:
+        return None
+    angle = float(np.median([rs.angle_rad for rs, _ in best]))
+    spacing = float(np.median([rs.spacing for rs, _ in best]))
+    part = np.logical_or.reduce([p for _, p in best])
+    rs = find_rows(uv[part], s_range, uv_count=uv, angle=angle)
+    if rs is None or not same_rows(rs, angle, spacing):
+        return None
+    log.info(
+        "rows: %d of %d height slices comb at %.4g", len(best), N_SLICES, rs.spacing
+    )
+    return dataclasses.replace(rs, slices_agreeing=len(best))
+
+
+def same_rows(rs, angle: float, spacing: float) -> bool:
+    da = abs((rs.angle_rad - angle + np.pi / 2) % np.pi - np.pi / 2)
+    return (
+        da <= np.radians(AGREE_DEG) and abs(rs.spacing / spacing - 1) <= AGREE_SPACING
     )

@@ -450,7 +450,7 @@ def test_plants_strewn_at_random_have_no_agreeing_slices():
     crop = np.vstack(parts)
     uv, hk = crop[:, :2], crop[:, 2]
     s_range = ff._spacing_range(uv, LocateConfig())
-    assert ff._agreeing_slices(uv, hk, s_range) is None
+    assert rows.agreeing_slices(uv, hk, s_range) is None
 
 
 def test_a_cells_low_is_its_stalks_bottom_under_many_leaves():
