@@ -142,13 +142,19 @@ def fit_base_surface(xyz: np.ndarray, cell_m: float) -> SoilSurface:
     return fit_soil_surface(low, cell_m, smooth_cells=1.5)
 
 
-def _cell_lows(z: np.ndarray, cell: np.ndarray) -> np.ndarray:
-    """Index of each cell's low point: its 2nd percentile of ``z``, above the odd
-    stray point; only cells of 5 points or more (a handful tells nothing)."""
+def _by_cell(z: np.ndarray, cell: np.ndarray):
+    """The points sorted by cell, then by ``z`` within it: (order, each cell's
+    first index into the order, its count)."""
     order = np.lexsort((z, cell))
     c = cell[order]
     starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    counts = np.diff(np.r_[starts, len(c)])
+    return order, starts, np.diff(np.r_[starts, len(c)])
+
+
+def _cell_lows(z: np.ndarray, cell: np.ndarray) -> np.ndarray:
+    """Index of each cell's low point: its 2nd percentile of ``z``, above the odd
+    stray point; only cells of 5 points or more (a handful tells nothing)."""
+    order, starts, counts = _by_cell(z, cell)
     pick = order[starts + (0.02 * (counts - 1)).astype(np.int64)]
     return pick[counts >= 5]
 
@@ -162,10 +168,8 @@ def _supported_lows(z: np.ndarray, cell: np.ndarray, k: int = SUPPORT_POINTS):
     stalk's bottom does, however many leaves the cell holds over it (a
     percentile of the cell's points climbs the stalk by a share of its height
     when the leaves outnumber it). Only cells of ``k`` points or more."""
-    order = np.lexsort((z, cell))
+    order, starts, counts = _by_cell(z, cell)
     c, zs = cell[order], z[order]
-    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    counts = np.diff(np.r_[starts, len(c)])
     q1 = zs[starts + ((counts - 1) * 0.25).astype(np.int64)]
     q3 = zs[starts + ((counts - 1) * 0.75).astype(np.int64)]
     window = np.maximum(0.02, 1.5 * k * (q3 - q1) / np.maximum(counts / 2, 1))

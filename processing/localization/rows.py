@@ -237,7 +237,7 @@ def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
     """The rows that most of the crop's height slices comb alike, or None.
 
     A tall canopy whose leaves cross the rows combs faintly at every height, each
-    slice under MIN_COMB. But the rows are the same at every height, and what
+    slice too faint to count alone. But the rows are the same at every height, and what
     else combs a slice (a clump, the plot's outline at a few lines, leaves that
     arch one way) is not: where MIN_AGREEING of N_SLICES slices comb at one
     angle and spacing, with rows enough to be no outline, the rows are read on
@@ -251,18 +251,19 @@ def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
         rs = find_rows(uv[part], s_range, uv_count=uv)
         if rs is not None and len(rs.offsets) >= AGREE_ROWS:
             combs.append((rs, part))
-    best = []
-    for ref, _ in combs:
+    best, ref = [], None
+    for r0, _ in combs:
         group = [
-            (rs, part)
-            for rs, part in combs
-            if same_rows(rs, ref.angle_rad, ref.spacing)
+            (rs, part) for rs, part in combs if same_rows(rs, r0.angle_rad, r0.spacing)
         ]
         if len(group) > len(best):
-            best = group
+            best, ref = group, r0
     if len(best) < MIN_AGREEING:
         return None
-    angle = float(np.median([rs.angle_rad for rs, _ in best]))
+    # angles agree modulo half a turn: each is taken on the side of the first's
+    angle = ref.angle_rad + float(
+        np.median([_angle_diff(rs.angle_rad, ref.angle_rad) for rs, _ in best])
+    )
     spacing = float(np.median([rs.spacing for rs, _ in best]))
     part = np.logical_or.reduce([p for _, p in best])
     rs = find_rows(uv[part], s_range, uv_count=uv, angle=angle)
@@ -274,8 +275,13 @@ def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
     return dataclasses.replace(rs, slices_agreeing=len(best))
 
 
+def _angle_diff(a: float, b: float) -> float:
+    """a - b for the rows' normals, which are the same lines half a turn apart."""
+    return (a - b + np.pi / 2) % np.pi - np.pi / 2
+
+
 def same_rows(rs, angle: float, spacing: float) -> bool:
-    da = abs((rs.angle_rad - angle + np.pi / 2) % np.pi - np.pi / 2)
+    da = abs(_angle_diff(rs.angle_rad, angle))
     return (
         da <= np.radians(AGREE_DEG) and abs(rs.spacing / spacing - 1) <= AGREE_SPACING
     )
