@@ -255,8 +255,40 @@ def open_client(opts: ClusterOptions) -> Iterator:
         try:
             yield client
         finally:
-            client.close()
-            cluster.close()
+            procs = _worker_processes(cluster)
+            try:
+                client.close()
+                cluster.close()
+            finally:
+                _end_processes(procs)
+
+
+def _worker_processes(cluster) -> list:
+    """The LocalCluster's worker processes and every process they started (a
+    survey's painter, its reconstruction), as psutil handles."""
+    import psutil
+
+    procs = []
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(nanny, "pid", None)
+        with contextlib.suppress(psutil.Error):
+            if pid:
+                p = psutil.Process(pid)
+                procs += [p, *p.children(recursive=True)]
+    return procs
+
+
+def _end_processes(procs: list, grace_s: float = 2.0) -> None:
+    """Kill what is left of ``procs`` once the cluster has closed: a worker
+    killed at Ctrl-C must not leave its children running (or holding the
+    caller's stdout open). They exit by themselves within ``grace_s``."""
+    import psutil
+
+    _, alive = psutil.wait_procs(procs, timeout=grace_s)
+    for p in alive:
+        with contextlib.suppress(psutil.Error):
+            p.kill()
+    psutil.wait_procs(alive, timeout=grace_s)
 
 
 def daemonic_workers(client) -> list[str]:

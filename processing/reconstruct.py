@@ -12,6 +12,7 @@ frames' positions (ENU metres about the plot centre), applied to the model.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import time
 from dataclasses import dataclass
@@ -73,9 +74,11 @@ def _work(
     loop: int,
     max_image_px: int | None,
     out: mp.Queue,
+    parent_pid: int,
 ) -> None:
-    import os
+    from processing.lifetime import exit_with_parent
 
+    exit_with_parent(parent_pid)  # an hour of COLMAP for nobody, else
     os.environ.setdefault("GLOG_minloglevel", "2")  # COLMAP's log: warnings and up
     import pycolmap
 
@@ -190,6 +193,7 @@ def reconstruct(
             loop,
             max_image_px,
             q,
+            os.getpid(),
         ),
         daemon=True,
     )
