@@ -85,19 +85,19 @@ def _no_rows(rs) -> bool:
 
 
 def _rows_not_seeds(rs, uv: np.ndarray, s_range, cfg: LocateConfig):
-    """``rs``, or the rows across it where ``rs`` lies along the seeds.
-
-    Where the seeds stand nearly as far apart as the rows, the plants make a grid,
-    and its lines along the seeds can make the clearer comb. The planter tells the
-    two apart: along a row the plants repeat at the seed spacing, so the comb across
-    the rows' comb measures seed / row spacing times it; across the seeds' lines,
-    row / seed spacing times it. The rows across are taken when their comb is clear
-    and their ratio is the nearer one (on a log scale)."""
+    """``rs``, or the rows across it where ``rs`` lies along the seeds. Where the
+    seeds stand nearly as far apart as the rows, the plants make a grid, and its
+    lines along the seeds can make the clearer comb. The planter tells the two
+    apart: along a row the plants repeat at the seed spacing, so the comb across the
+    rows' comb measures seed / row spacing times it; across the seeds' lines, row /
+    seed spacing times it. The rows across are taken when their comb is half as
+    clear as ``rs`` or more (the same plants draw a grid's two sets of lines; one a
+    fifth as clear is chance) and their ratio is the nearer one (on a log scale)."""
     ratio = cfg.seed_spacing_m / cfg.row_spacing_m
     if not GRID_RATIO <= ratio < 1.0:  # seeds this much closer make no grid
         return rs
     other = rows.find_rows(uv, s_range, angle=rs.angle_rad + np.pi / 2)
-    if other is None or _no_rows(other):
+    if other is None or _no_rows(other) or other.hough_contrast < rs.hough_contrast / 2:
         return rs
     r = other.spacing / rs.spacing
     if abs(np.log(r * ratio)) < abs(np.log(r / ratio)):

@@ -336,6 +336,18 @@ def test_a_grid_of_plants_takes_its_rows_not_its_seed_lines():
     assert score.found >= 0.95 and score.precision >= 0.95
 
 
+def test_a_chance_comb_across_the_rows_is_not_taken_for_them():
+    """Seeds 0.37 m apart in rows 0.67 m apart (development family seed 54, ToF-like,
+    units unknown). The rows comb clearly (contrast 0.48); across them one row's
+    plants comb at 1.37 m by chance (0.07), and the grid rule took that for the
+    rows: the map came out at half scale, 34 % found. A grid's two combs are drawn
+    by the same plants and are alike."""
+    spec, sc = _family_cloud(54, "tof", 2_000_000)
+    assert 0.5 < spec.seed_spacing_m / spec.row_spacing_m < 0.6
+    pm = _locate_with_planter(sc, spec)
+    _assert_rows_scale_and_map(pm, sc, spec, 0.8)
+
+
 def test_the_soils_spread_is_read_from_below_it():
     """Soil with 4 mm of noise on a 7 m plot, seedlings above: the plane's soil
     spread is the noise's (the RANSAC threshold, 0.4 % of the plot, is 2.8 cm)."""
