@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from processing.cloud import PointCloud
 from processing.errors import LocateError
 from processing.localization import field_frame as ff
-from processing.localization import height_profile
+from processing.localization import height_profile, row_search
 from processing.localization import map_output as mo
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
@@ -264,7 +264,7 @@ def _canopy_maxima(p, row_y, tol, half, sl):
     upper = p[p[:, 2] >= CANOPY_UPPER * sl.canopy_m]
     if len(upper) < 100:
         return [], [], []
-    lean = 0.01 + sl.canopy_m * np.tan(np.radians(ff.LEAN_DEG))
+    lean = 0.01 + sl.canopy_m * np.tan(np.radians(row_search.LEAN_DEG))
     kept = _on_rows(
         maxima(upper[:, :2], 0.01, CANOPY_SIGMA_M, half),
         row_y,

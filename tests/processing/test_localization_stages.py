@@ -5,7 +5,7 @@ import pytest
 
 from processing.evaluate import evaluate, score_map
 from processing.localization import field_frame as ff
-from processing.localization import ground, rows, soil, stems, voting
+from processing.localization import ground, row_search, rows, soil, stems, voting
 
 RNG = np.random.default_rng(1)
 
@@ -434,10 +434,40 @@ def test_a_tall_canopys_height_slices_agree_on_its_rows():
     assert spec.height_m[0] > 1.8 and spec.row_spacing_m < 0.5
     pm = _locate_with_planter(sc, spec)
     assert pm.stats["hough_slices_agreeing"] >= 3
-    assert pm.stats["hough_contrast"] < ff.MIN_COMB
+    assert pm.stats["hough_contrast"] < row_search.MIN_COMB
     assert len(pm.rows) == spec.n_rows
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     assert _score(pm, sc, spec).precision >= 0.9
+
+
+def test_seedlings_with_their_soil_cut_away_are_read_without_soil():
+    """7-10 cm seedlings in 4 rows 1.45 m apart, the soil cut away 2.9 cm up
+    (development family seed 69, TLS-like). Read over a soil (a plane through the
+    plants' own lower parts) only their tips stand above the crop cut and no rows
+    show; the whole cloud combs at 0.98, so it is read without soil: a map, its
+    heights over the stalks' bases (it was refused: no crop rows). One edge row,
+    thinner than the others, is still lost (71 % found)."""
+    spec, sc = _family_cloud(69, "tls", 2_000_000)
+    assert spec.soil_cut_m is not None and spec.height_m[1] < 0.12
+    pm = _locate_with_planter(sc, spec)
+    assert pm.stats["height_base"] != "soil"
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    score = _score(pm, sc, spec)
+    assert score.found >= 0.65 and score.precision >= 0.95
+    assert score.height_mae_cm < 3.0
+
+
+def test_a_hidden_canopy_over_its_soil_is_not_read_without_soil():
+    """2.3 m maize over a soil, rows hidden under crossing leaves (development family
+    seed 21, SfM-like): no rows over the soil. Read without soil, every point (the
+    soil too) combs at only 0.27, and that reading gave a wrong map (4 % found at a
+    wrong scale): it stays refused."""
+    from processing.errors import LocateError
+
+    spec, sc = _family_cloud(21, "sfm", 2_000_000)
+    assert spec.soil_cut_m is None and spec.height_m[0] > 1.5
+    with pytest.raises(LocateError, match="no crop rows found"):
+        _locate_with_planter(sc, spec)
 
 
 def test_plants_strewn_at_random_have_no_agreeing_slices():
@@ -461,7 +491,7 @@ def test_plants_strewn_at_random_have_no_agreeing_slices():
             )
     crop = np.vstack(parts)
     uv, hk = crop[:, :2], crop[:, 2]
-    s_range = ff._spacing_range(uv, LocateConfig())
+    s_range = row_search.spacing_range(uv, LocateConfig())
     assert rows.agreeing_slices(uv, hk, s_range) is None
 
 

@@ -1,0 +1,180 @@
+"""The rows of the crop over a ground plane: which points are crop, the Hough comb
+of them (all, low down, the tops, agreeing height slices), a grid's rows told from
+its seed lines by the planter, and the clearest comb over the plane."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from processing.errors import LocateError
+from processing.localization import ground, rows
+from processing.localization.config import UNITS_PER_M, LocateConfig
+
+log = logging.getLogger("processing")
+
+NO_PLANTS = "no plants stand above the soil"
+NO_ROWS = "no crop rows found: the plants show no evenly spaced parallel rows"
+ROWS_WITHOUT_SOIL = NO_ROWS + " above a soil, and its lowest points lie on rows"
+MIN_COMB = 0.06  # a comb less clear than this is no rows
+TOPS_PCT = 70  # the plants' tops: their points above this percentile of height
+LEAN_DEG = 6.0  # how far a plant's top leans off its row, at most
+GRID_RATIO = 0.5  # seeds at least half as far apart as the rows make a grid of
+# plants whose lines along the seeds can comb as clearly as the rows (closer, the
+# seeds' own spacing varies by more than their lines can hold)
+CROP_SIGMAS = 4.0  # a normal soil point stands this far over the soil 3 times in 1e5
+LOW_CUT = 0.7  # the soil's own cut is tried where it is this much lower, or more
+CLEAR_COMB = 0.25  # a comb this clear needs no second look low or high in the canopy
+
+
+def _no_rows(rs) -> bool:
+    return (
+        rs is None
+        or len(rs.offsets) < 2
+        or (rs.hough_contrast < MIN_COMB and rs.slices_agreeing < rows.MIN_AGREEING)
+    )
+
+
+def _rows_not_seeds(rs, uv: np.ndarray, s_range, cfg: LocateConfig):
+    """``rs``, or the rows across it where ``rs`` lies along the seeds. Where the
+    seeds stand nearly as far apart as the rows, the plants make a grid, and its
+    lines along the seeds can make the clearer comb. The planter tells the two
+    apart: along a row the plants repeat at the seed spacing, so the comb across the
+    rows' comb measures seed / row spacing times it; across the seeds' lines, row /
+    seed spacing times it. The rows across are taken when their comb is half as
+    clear as ``rs`` or more (the same plants draw a grid's two sets of lines; one a
+    fifth as clear is chance) and their ratio is the nearer one (on a log scale)."""
+    ratio = cfg.seed_spacing_m / cfg.row_spacing_m
+    if not GRID_RATIO <= ratio < 1.0:  # seeds this much closer make no grid
+        return rs
+    other = rows.find_rows(uv, s_range, angle=rs.angle_rad + np.pi / 2)
+    if other is None or _no_rows(other) or other.hough_contrast < rs.hough_contrast / 2:
+        return rs
+    r = other.spacing / rs.spacing
+    if abs(np.log(r * ratio)) < abs(np.log(r / ratio)):
+        log.info(
+            "rows: the comb at %.4g lies along the seeds (the one across, at %.4g, "
+            "is %.2f of it, as rows to seeds); the rows are across",
+            rs.spacing,
+            other.spacing,
+            r,
+        )
+        return other
+    return rs
+
+
+def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
+    """``rs``, or the rows of the points in ``part`` where their comb is clearer;
+    looked for only while ``rs`` is unclear (under CLEAR_COMB) and ``part`` holds
+    over 1000 points."""
+    if part.sum() <= 1000 or (rs is not None and rs.hough_contrast >= CLEAR_COMB):
+        return rs
+    other = rows.find_rows(uv[part], s_range, uv_count=uv)
+    if other is not None and (rs is None or other.hough_contrast > rs.hough_contrast):
+        return other
+    return rs
+
+
+def spacing_range(uv: np.ndarray, cfg: LocateConfig) -> tuple[float, float]:
+    """The row spacings to search, in cloud units."""
+    span = np.ptp(np.percentile(uv, [0.5, 99.5], axis=0), axis=0).max()
+    if cfg.units == "auto":  # at least three rows, at most forty
+        return span / 40, span / 2.2
+    s = cfg.row_spacing_m * UNITS_PER_M[cfg.units]
+    if s > span / 1.5:
+        raise LocateError(
+            f"the cloud spans {span:.3g} {cfg.units}, less than two rows at "
+            f"{cfg.row_spacing_m} m: check --units or --row-spacing"
+        )
+    return 0.85 * s, 1.15 * s
+
+
+def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
+    """The rows of crop points ``uv`` (heights ``hk``), or None."""
+    # rows may show best low down, where stalks stand apart and a closed canopy
+    # does not fill the space between rows: try both, keep the clearer comb
+    rs = rows.find_rows(uv, s_range)
+    rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
+    # and the plants' tops, where the plants are short enough for their tops to
+    # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
+    # of the spacing) and the leaves between rows do not: a video's cloud from
+    # the air, with the stalks hidden, shows its rows there and nowhere else.
+    # And, whatever their height, last before refusing: a closed canopy (or
+    # one of unknown units) whose leaves meet between the rows still holds its
+    # plants' whorls, the tops, over the rows; a lean that carries them off
+    # the rows only blurs their comb, which must then be clear by itself
+    canopy = np.percentile(hk, 95)
+    spacing = (s_range[0] + s_range[1]) / 2
+    short = cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7
+    if short or _no_rows(rs):
+        rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+    if _no_rows(rs):
+        rs = rows.agreeing_slices(uv, hk, s_range) or rs
+    if not _no_rows(rs):
+        rs = _rows_not_seeds(rs, uv, s_range, cfg)
+    return rs
+
+
+def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
+    """The rows of the crop over ``plane``, and their comb's power."""
+    e1, e2 = plane_basis(plane.normal)
+    h = plane.heights(sample)
+    uv_all = np.column_stack([sample @ e1, sample @ e2])
+    top = h < np.percentile(h, 99.9)
+    # crop is what stands over the soil: three RANSAC thresholds (a fraction of
+    # the plot's size, blind to the soil) or, where the soil is flatter than
+    # that, CROP_SIGMAS of its own spread: seedlings shorter than a plot's
+    # hundredth fall under the first. The lower cut lets more soil and weeds
+    # through, so both are combed and the clearer rows kept
+    cuts = [3 * plane.threshold]
+    if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
+        cuts.append(CROP_SIGMAS * plane.soil_sigma)
+    if np.count_nonzero((h > min(cuts)) & top) < 300:
+        raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
+    # the combs are weighed on the same points, all over the lowest cut: a
+    # handful of points (blobs, a few plants) combs clearly by chance
+    common = uv_all[(h > min(cuts)) & top]
+    rs, best, s_range = None, -1.0, None
+    for cut in cuts:
+        keep = (h > cut) & top
+        if keep.sum() < 300:
+            continue
+        if s_range is None:
+            s_range = spacing_range(uv_all[keep], cfg)
+        found = _comb(uv_all[keep], h[keep], s_range, cfg)
+        if _no_rows(found):
+            continue
+        power = rows.comb_power(common, found)
+        if power > best:
+            rs, best = found, power
+    if _no_rows(rs):
+        raise LocateError(NO_ROWS)
+    return rs, best
+
+
+# Read without soil, every point of the cloud is crop. A real soil lies spread
+# between the rows and dilutes the comb of all the points by its share; a comb
+# this clear says under half of them lie spread like soil: the cloud's lowest
+# points are the plants' own (soil cut away), not a soil the crop hides in
+SOILLESS_COMB = 0.5
+
+
+def rows_without_soil(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
+    """Whether a cloud with no rows over a soil (``plane``) shows them clearly when
+    read as one without soil."""
+    for p in ground.without_soil(sample, plane):
+        try:
+            rs, _ = rows_over(p, sample, cfg)
+        except LocateError:
+            continue
+        if rs.hough_contrast >= SOILLESS_COMB:
+            return True
+    return False
+
+
+def plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
