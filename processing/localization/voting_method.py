@@ -27,6 +27,12 @@ from processing.plants import PlantMap
 # as the log-odds of a rule right nineteen times in twenty
 SOFT_RULES = ("leaf_of_neighbour", "no_stem")
 RULE_LOG_ODDS = float(np.log(19.0))
+# A leaf reaches out from its stalk about half its plant's height at most (maize
+# leaves run 0.4-0.8 of the plant's height, rising as they go): where the canopy
+# stands under 1 / LEAF_REACH seed spacings no leaf reaches the next seed's place,
+# so a peak there without a stalk standing continuously from the soil (an SfM
+# cloud loses stalks low down) is weighed by the row prior, not rejected
+LEAF_REACH = 0.5
 
 
 def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
@@ -162,7 +168,7 @@ def _measure(
             row_y,
             cfg.seed_spacing_m,
             cfg.row_tolerance_m,
-            SOFT_RULES if cfg.row_prior else (),
+            _soft_rules(sl, cfg),
         )
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
@@ -179,6 +185,14 @@ def _measure(
         )
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
+
+
+def _soft_rules(sl: ff.Soil, cfg: LocateConfig) -> tuple[str, ...]:
+    if not cfg.row_prior:
+        return ()
+    if sl.canopy_m * LEAF_REACH < cfg.seed_spacing_m:
+        return (*SOFT_RULES, "broken")
+    return SOFT_RULES
 
 
 def _second_stalks(measure, kept, supp, measured, votes, ok, cfg) -> np.ndarray:

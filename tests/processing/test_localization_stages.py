@@ -348,6 +348,30 @@ def test_a_chance_comb_across_the_rows_is_not_taken_for_them():
     _assert_rows_scale_and_map(pm, sc, spec, 0.8)
 
 
+def test_short_plants_with_stalks_lost_low_are_weighed_by_the_row_prior():
+    """17-24 cm plants 0.26 m apart in the row, an SfM-like cloud that loses stalks
+    low down (development family seed 62). A plant whose stalk does not stand
+    continuously from the soil was rejected as a leaf (81.5 % found); no leaf of
+    plants this short reaches the next seed's place, so there such a peak is weighed
+    by the row prior with the rest of its evidence. Tall plants keep the rule."""
+    from types import SimpleNamespace
+
+    from processing.localization import voting_method as vm
+    from processing.localization.config import PRESETS as METHOD
+
+    spec, sc = _family_cloud(62, "sfm", 2_000_000)
+    assert spec.height_m[1] * vm.LEAF_REACH < spec.seed_spacing_m
+    pm = _locate_with_planter(sc, spec)
+    score = _score(pm, sc, spec)
+    assert score.found >= 0.9 and score.precision >= 0.95
+    cfg = METHOD["maize"].with_(seed_spacing_m=0.26)
+    assert "broken" in vm._soft_rules(SimpleNamespace(canopy_m=0.24), cfg)
+    assert "broken" not in vm._soft_rules(SimpleNamespace(canopy_m=1.2), cfg)
+    assert (
+        vm._soft_rules(SimpleNamespace(canopy_m=0.24), cfg.with_(row_prior=False)) == ()
+    )
+
+
 def test_the_soils_spread_is_read_from_below_it():
     """Soil with 4 mm of noise on a 7 m plot, seedlings above: the plane's soil
     spread is the noise's (the RANSAC threshold, 0.4 % of the plot, is 2.8 cm)."""
