@@ -92,7 +92,9 @@ def test_survey_plot_process_then_evaluate(sitl_vehicle, tmp_path, request):
     sc = json.loads(e.stdout)
     print(json.dumps(sc, indent=1))
     # kept for the README's figures: .pytest_cache/v/end_to_end/last
-    request.config.cache.set("end_to_end/last", {"survey": s, "scores": sc})
+    cache = getattr(request.config, "cache", None)  # None under -p no:cacheprovider
+    if cache is not None:
+        cache.set("end_to_end/last", {"survey": s, "scores": sc})
     # the simulator's GPS wanders 0.6 m per axis: its common error is under 1.5 m in
     # about 96 % of flights (measured 1.39 and 1.07 m here); 2 m keeps the test from
     # failing on the GPS alone while still catching an offset processing adds
