@@ -74,11 +74,10 @@ def _work(
     loop: int,
     max_image_px: int | None,
     out: mp.Queue,
-    parent_pid: int,
 ) -> None:
     from processing.lifetime import exit_with_parent
 
-    exit_with_parent(parent_pid)  # an hour of COLMAP for nobody, else
+    exit_with_parent()  # an hour of COLMAP for nobody, else
     os.environ.setdefault("GLOG_minloglevel", "2")  # COLMAP's log: warnings and up
     import pycolmap
 
@@ -193,7 +192,6 @@ def reconstruct(
             loop,
             max_image_px,
             q,
-            os.getpid(),
         ),
         daemon=True,
     )

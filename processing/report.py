@@ -10,12 +10,12 @@ from processing.atomic import atomic_path
 from processing.plants import PlantMap
 
 
-def _warm_up(parent_pid: int) -> None:
+def _warm_up() -> None:
     """In the painter process: end with the survey's process, and import the
     plotting library ahead of time."""
     from processing.lifetime import exit_with_parent
 
-    exit_with_parent(parent_pid)
+    exit_with_parent()
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
 
@@ -28,13 +28,10 @@ class Painter:
 
     def __enter__(self) -> Painter:
         import multiprocessing
-        import os
         from concurrent.futures import ProcessPoolExecutor
 
         ctx = multiprocessing.get_context("spawn")  # no fork of a threaded process
-        self._pool = ProcessPoolExecutor(
-            1, mp_context=ctx, initializer=_warm_up, initargs=(os.getpid(),)
-        )
+        self._pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_warm_up)
         self._pool.submit(int)  # start it now, not at the first paint
         return self
 

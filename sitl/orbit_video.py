@@ -92,12 +92,10 @@ def make(
     ]
     if workers > 1:
         import multiprocessing as mp
-        import os
 
         from processing.lifetime import exit_with_parent
 
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, exit_with_parent, (os.getpid(),)) as pool:
+        with mp.get_context("spawn").Pool(workers, exit_with_parent) as pool:
             images = pool.map(_render_one, jobs, chunksize=4)
     else:
         images = [_render_one(j) for j in jobs]

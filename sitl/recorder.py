@@ -43,13 +43,12 @@ def _worker(
     day,
     jobs: mp.Queue,
     done: mp.Queue,
-    parent_pid: int,
 ) -> None:
     import cv2
 
     from processing.lifetime import exit_with_parent
 
-    exit_with_parent(parent_pid)  # a flight killed mid-orbit leaves no renderer
+    exit_with_parent()  # a flight killed mid-orbit leaves no renderer
 
     from mission.plot import read_plot
     from sitl.camera import Intrinsics, Pose, look_of, render
@@ -164,7 +163,6 @@ class Recorder:
                 day,
                 self._jobs,
                 self._done,
-                os.getpid(),
             ),
             daemon=True,
         )
