@@ -130,27 +130,77 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
     cuts = [3 * plane.threshold]
     if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
         cuts.append(CROP_SIGMAS * plane.soil_sigma)
-    if np.count_nonzero((h > min(cuts)) & top) < 300:
+    keeps = [(h > cut) & top for cut in cuts]
+    # the crop's spread bounds the spacings searched; before any cut is read,
+    # the cloud's (a local relief's cells are sized to it)
+    big = [k for k in keeps if k.sum() >= 300]
+    s_range = spacing_range(uv_all[big[0] if big else top], cfg)
+    # and over the soil's local relief: where it keeps more than the plane's
+    # lowest cut, the relief (ridges, a slope's bends) hid crop under that cut
+    local = _over_local_soil(uv_all, h, s_range) & top
+    if local.sum() > keeps[-1].sum():
+        keeps.append(local)
+        if not big:
+            s_range = spacing_range(uv_all[local], cfg)
+    if max(k.sum() for k in keeps) < 300:
         raise LocateError(NO_PLANTS + ": the cloud looks like bare ground")
-    # the combs are weighed on the same points, all over the lowest cut: a
+    # the combs are weighed on the same points, all that any cut keeps: a
     # handful of points (blobs, a few plants) combs clearly by chance
-    common = uv_all[(h > min(cuts)) & top]
-    rs, best, s_range = None, -1.0, None
-    for cut in cuts:
-        keep = (h > cut) & top
+    common = uv_all[np.logical_or.reduce(keeps)]
+    tried = []
+    for keep in keeps:
         if keep.sum() < 300:
             continue
-        if s_range is None:
-            s_range = spacing_range(uv_all[keep], cfg)
         found = _comb(uv_all[keep], h[keep], s_range, cfg)
-        if _no_rows(found):
-            continue
-        power = rows.comb_power(common, found)
-        if power > best:
-            rs, best = found, power
-    if _no_rows(rs):
+        if not _no_rows(found):
+            tried.append((rows.comb_power(common, found), found, keep))
+    if not tried:
         raise LocateError(NO_ROWS)
+    best, rs, keep = max(tried, key=lambda t: t[0])
+    # the rows are those of all the crop that combs alike: a cut that keeps the
+    # plants a slope lifts, or the tall ones, holds a few rows of the field's
+    same = [k for _, f, k in tried if _alike(f, rs)]
+    if len(same) > 1:
+        union = np.logical_or.reduce(same)
+        recount = rows.find_rows(
+            uv_all[keep], s_range, uv_count=uv_all[union], angle=rs.angle_rad
+        )
+        if not _no_rows(recount) and len(recount.offsets) > len(rs.offsets):
+            rs = recount
     return rs, best
+
+
+def _alike(a, b) -> bool:
+    """Two combs of the same rows: the same angle and spacing, within the fine
+    search's step and the comb's own 3 % window."""
+    da = abs((a.angle_rad - b.angle_rad + np.pi / 2) % np.pi - np.pi / 2)
+    return da < np.radians(1.0) and abs(a.spacing / b.spacing - 1) < 0.03
+
+
+# a soil cell's level is its points' trimmed mean (ground.fit_soil_surface):
+# some thirty points hold it to a fifth of the soil's own noise
+CELL_POINTS = 30
+
+
+def _over_local_soil(uv: np.ndarray, h: np.ndarray, s_range) -> np.ndarray:
+    """The points standing over the soil's local relief: over the soil's level
+    in cells a quarter of the closest row spacing searched (tillage ridges repeat
+    at the rows' spacing, so cells this size follow them), or wider where it
+    takes that to hold CELL_POINTS points, by CROP_SIGMAS of the soil's spread
+    about it. Most points are soil wherever a soil is seen at all, so a cell's
+    level is its soil's; under a closed canopy it is the leaves', and this keeps
+    less than a cut over the plane does."""
+    area = float(np.prod(np.ptp(uv, axis=0)))
+    cell = max(s_range[0] / 4, np.sqrt(CELL_POINTS * area / max(len(uv), 1)))
+    pts = np.column_stack([uv, h])
+    surf = ground.fit_soil_surface(pts, cell_m=cell)
+    r = h - surf.height_at(uv[:, 0], uv[:, 1])
+    # the points under the median are soil: their spread below it is a
+    # half-normal's (median 0.6745 sigma), as the plane's soil_sigma is read
+    mid = float(np.median(r))
+    below = mid - r[r < mid]
+    sigma = float(np.median(below)) / 0.6745 if len(below) else 0.0
+    return r > mid + CROP_SIGMAS * sigma
 
 
 # Read without soil, every point of the cloud is crop. A real soil lies spread

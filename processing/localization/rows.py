@@ -75,6 +75,8 @@ def _band_power(
     band = (freqs >= f_lo) & (freqs <= f_hi)
     env = _envelope_weight(freqs, f_lo)
     idx = np.flatnonzero(band)
+    if not len(idx):  # a crop too narrow for one spacing of the band
+        return np.zeros((len(angles), 2))
     out = []
     for a in angles:
         r = uv[:, 0] * np.cos(a) + uv[:, 1] * np.sin(a)

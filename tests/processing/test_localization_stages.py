@@ -348,6 +348,54 @@ def test_a_chance_comb_across_the_rows_is_not_taken_for_them():
     _assert_rows_scale_and_map(pm, sc, spec, 0.8)
 
 
+def test_seedlings_within_the_soils_relief_stand_over_the_local_soil():
+    """5 cm seedlings on 3.5 cm tillage ridges: over one plane the soil's own relief
+    reaches as high as the plants, and a cut over the plane keeps either the ridges'
+    crests or nothing. Over the floor of the soil's local relief the seedlings stand
+    clear and the soil stays under the cut."""
+    rng = np.random.default_rng(3)
+    spacing, n_soil = 1.34, 120_000
+    xy = rng.uniform(0, 9.0, (n_soil, 2))
+    ridge = 0.035 * np.cos(2 * np.pi * xy[:, 1] / spacing)
+    soil_z = ridge + rng.normal(0, 0.005, n_soil)
+    # 6 rows of seedlings on the crests, 0.16 m apart, each a 5 cm cone of points
+    px, py = np.meshgrid(np.arange(0.2, 8.8, 0.16), spacing * np.arange(1, 7))
+    base = np.column_stack([px.ravel(), py.ravel()])
+    k = rng.integers(0, len(base), 30_000)
+    hz = rng.uniform(0, 0.05, len(k))
+    plant_xy = base[k] + rng.normal(0, 1, (len(k), 2)) * (0.05 - hz)[:, None] * 0.5
+    plant_z = 0.035 + hz
+    uv = np.vstack([xy, plant_xy])
+    h = np.concatenate([soil_z, plant_z])
+    is_plant = np.arange(len(h)) >= n_soil
+    keep = row_search._over_local_soil(uv, h, (9.0 / 40, 9.0 / 2.2))
+    upper = np.zeros(len(h), bool)
+    upper[n_soil:] = hz > 0.025  # a seedling's upper half
+    assert keep[upper].mean() > 0.7
+    assert keep[~is_plant].mean() < 0.02
+    # over the fitted plane, the crop cuts (a share of the plot's size, or
+    # CROP_SIGMAS of the soil's spread, the ridges within it) stand over them
+    plane = ground.fit_ground_plane(
+        np.column_stack([uv, h]), 400, np.random.default_rng(0)
+    )
+    cut = min(3 * plane.threshold, row_search.CROP_SIGMAS * plane.soil_sigma)
+    over = plane.heights(np.column_stack([uv, h])) > cut
+    assert over[is_plant].mean() < 0.2
+
+
+def test_seedlings_on_ridges_and_a_slope_give_their_rows():
+    """4-6 cm seedlings on 3.5 cm tillage ridges and a 3.6 degree slope (development
+    family seed 58, SfM-like, metres, units unknown). The crop cut over the fitted
+    plane (four of its soil spreads, the ridges within them: 10 cm) stood over the
+    plants; the 1 % of points over it (strays, blobs) combed at a third of the row
+    spacing, and the map came out at a third of the scale (20 % found). Over the
+    soil's local relief the seedlings comb at the rows' spacing."""
+    spec, sc = _family_cloud(58, "sfm", 2_000_000)
+    assert spec.height_m[1] < 2 * spec.ridge_amplitude_m
+    pm = _locate_with_planter(sc, spec)
+    _assert_rows_scale_and_map(pm, sc, spec, 0.9)
+
+
 def test_short_plants_with_stalks_lost_low_are_weighed_by_the_row_prior():
     """17-24 cm plants 0.26 m apart in the row, an SfM-like cloud that loses stalks
     low down (development family seed 62). A plant whose stalk does not stand
