@@ -1,7 +1,9 @@
 """Telling stalks from leaf-overlap maxima, beyond the paper's extraction rules.
 
 Every threshold is relative to the field's own strong plants, so a field of small
-plants is judged against small plants.
+plants is judged against small plants; a stalk's continuity also against the
+field's own leaf peaks, so a cloud that shows leaves without stalks is judged by
+what its leaves show.
 """
 
 from __future__ import annotations
@@ -35,23 +37,28 @@ def validate_stems(
     xy = np.array([[s.x_m, s.y_m] for s in stems])
     lat = np.min(np.abs(xy[:, 1:2] - row_y_m[None, :]), axis=1)
     sigma = 1.4826 * float(np.median(lat[strong]))
+    weak = votes < WEAK * ref
+    leafy = dominated(xy, votes, 0.75 * seed_spacing_m)
+    stalk_at = 0.6 * float(np.median(cont[strong]))
     rules = {
         # too few votes to be any plant of this field
-        "weak": votes < WEAK * ref,
+        "weak": weak,
         # no stem points near the soil, and votes a leaf could gather
         # (judged only where this field's plants do show their stem bases)
         "no_stem": (np.median(base[strong]) >= 10)
         & (base < 0.1 * float(np.median(base[strong])))
         & (votes < STRONG * ref),
-        # a stalk stands continuously from the soil to its top; a leaf does not
-        "broken": cont < 0.6 * float(np.median(cont[strong])),
+        # a stalk stands continuously from the soil to its top; a leaf does not:
+        # under 0.6 of the strong plants' continuity, or under what this field's
+        # leaves show where they show less (a stalk seen in patches is more)
+        "broken": cont < min(stalk_at, _leaf_continuity(cont, weak | leafy)),
         # the row check on the fitted stem bases, which sit on the row line far more
         # tightly than vote peaks
         "off_row": lat > max(row_tolerance_m, 4 * sigma),
         # a weak peak closer to a much stronger plant than a planter puts seeds
         # (closer than 3/4 of a seed spacing: one gap in five at a planter's
         # spacing CV of 0.3; farther, the row prior weighs the gap by itself)
-        "leaf_of_neighbour": dominated(xy, votes, 0.75 * seed_spacing_m),
+        "leaf_of_neighbour": leafy,
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}
@@ -63,6 +70,24 @@ def validate_stems(
         reasons[name] = int((ok & bad).sum())
         ok &= ~bad
     return ok, reasons, failed
+
+
+# the peaks that tell how much of a stalk a leaf shows in this field: fewer
+# than this tell nothing
+LEAF_SAMPLE = 10
+
+
+def _leaf_continuity(cont: np.ndarray, leafy: np.ndarray) -> float:
+    """Just over the continuity that 9 in 10 of this field's leaf peaks show
+    (``leafy``: too weak for any plant, or a leaf of a much stronger plant beside
+    it); infinite with too few of them to tell. How much of a stalk a leaf's peak
+    shows depends on the sensing: a ToF camera sees none under a leaf between
+    plants, so a stalk it sees in patches (a third of its levels) is more than a
+    leaf; an SfM cloud's floating blobs and its leaves drawn down to the soil
+    show half or more."""
+    if leafy.sum() < LEAF_SAMPLE:
+        return float("inf")
+    return float(np.nextafter(np.percentile(cont[leafy], 90), np.inf))
 
 
 def dominated(

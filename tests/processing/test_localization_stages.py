@@ -643,3 +643,35 @@ def test_a_weak_plant_at_a_short_planters_gap_is_no_leaf():
     assert ok.all()
     assert failed[3] == 0  # 0.8 spacing from the plant at 0.36
     assert failed[7] == 1  # half a spacing from the plants at 0.90 and 1.08
+
+
+def test_a_stalk_seen_in_patches_is_judged_against_the_fields_leaves():
+    """Plants 0.5 m apart in a row, strong ones standing continuously (0.9), weaker
+    ones whose stalk a ToF-like cloud shows in patches (0.35 of its levels). Where
+    the field's leaf peaks between them show no stalk at all, a patchy stalk is
+    more than any leaf shows and is kept; where they show half their levels (an
+    SfM cloud's blobs and leaves drawn to the soil), it is no better than a leaf
+    and is rejected as broken."""
+    from processing.localization import validate
+    from processing.localization.stems import Stem
+
+    def judge(leaf_cont: float):
+        stems, votes = [], []
+        for i in range(20):  # the plants: every third a patchy stalk
+            patchy = i % 3 == 0
+            stems.append(
+                Stem(0.5 * i, 0.0, (0.0, 0.0), 1.5, 40, 20, 0.35 if patchy else 0.9)
+            )
+            votes.append(45.0 if patchy else 100.0)
+        for i in range(12):  # leaf peaks a quarter spacing beside the plants
+            stems.append(Stem(0.5 * i + 0.25, 0.0, (0.0, 0.0), 1.2, 5, 3, leaf_cont))
+            votes.append(10.0)
+        ok, reasons, _ = validate.validate_stems(
+            stems, np.array(votes), np.array([0.0]), 0.5, 0.05
+        )
+        return ok[:20:3], ok[20:]
+
+    patchy, leaves = judge(leaf_cont=0.0)
+    assert patchy.all() and not leaves.any()
+    patchy, leaves = judge(leaf_cont=0.5)
+    assert not patchy.any() and not leaves.any()
