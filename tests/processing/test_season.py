@@ -97,18 +97,21 @@ def test_late_emergers_are_found_and_losses_not_invented(season):
 
 
 def test_losses_under_a_closed_canopy_are_reported(tmp_path):
-    """A fifth of the plants lost over the season (two seasons, 18 losses), many of
-    them between the last two dates, where the V10 cloud's leaves hide the stalks:
-    the last cloud is asked where each plant stood, within how far the season's
-    plants moved between the dates, for its stalk (a column of points the leaves
-    over a gap are not); a place thinner than the map's plants but fuller than its
-    gaps is "missing", not lost. Before, every loss of the last interval was
-    "missing" (recall 50-75 %). Measured: 15 of 18 found, none false (83 % recall,
-    100 % precision). It was 16 of 18 before the maps' leaf rule was narrowed to 3/4
-    of a seed spacing and the height track came to cross longer gaps (2026-12-17,
-    night: either change alone keeps 16; together they gained 1.2 points of found on
-    the held-out family); with every thin place taken for empty 17 and none false,
-    and by the points' count alone 17 and 2 false."""
+    """A fifth of the plants lost over the season (two seasons), many of them
+    between the last two dates, where the V10 cloud's leaves hide the stalks: the
+    last cloud is asked where each plant stood, within how far the season's plants
+    moved between the dates, for its stalk (a column of points the leaves over a gap
+    are not); a place thinner than the map's plants but fuller than its gaps is
+    "missing", not lost. Before, every loss of the last interval was "missing"
+    (recall 50-75 %). Scored per planting site, as a map counts plants: one twin of
+    a double lost while the other stands is no loss a map can show. Measured
+    (2026-12-17, night): 15 of 17 lost sites found, none false (88 % recall, 100 %
+    precision); per plant 15 of 19 (79 %: the 2 more are such twins, one of them
+    found since the maps' rows over the soil's local relief). Per plant it was 15
+    of 18 before, 16 of 18 before the maps' leaf rule was narrowed to 3/4 of a seed
+    spacing and the height track came to cross longer gaps; with every thin place
+    taken for empty 17 and none false, and by the points' count alone 17 and 2
+    false."""
     from dataclasses import replace
 
     true = reported = hit = 0
@@ -116,7 +119,8 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
         root = tmp_path / str(seed)
         args, dated = _fly_season(root, seed, replace(Season(), loss_rate=0.2))
         assert main(["season", *args, "-o", str(root / "season")]) == 0
-        lost = score(root / "season", dated, PRESETS["cloud1"].seed_spacing_m)["lost"]
+        sc = score(root / "season", dated, PRESETS["cloud1"].seed_spacing_m)
+        lost = sc["lost_sites"]
         true, reported = true + lost["true"], reported + lost["reported"]
         hit += round(lost["recall"] * lost["true"])
     assert true >= 12
