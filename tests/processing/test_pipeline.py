@@ -52,6 +52,14 @@ def _process_survey(survey, out: Path, *extra: str) -> int:
     )
 
 
+def _las_without_date(path: Path) -> bytes:
+    """The LAS file's bytes with its header's creation day and year (bytes 90-93,
+    LAS 1.4 public header) zeroed."""
+    b = bytearray(path.read_bytes())
+    b[90:94] = bytes(4)
+    return bytes(b)
+
+
 def _hashes(out: Path) -> dict:
     m = json.loads((out / "manifest.json").read_text())
     return {k: v["outputs"] for k, v in m["stages"].items()}
@@ -150,7 +158,10 @@ def test_a_changed_parameter_redoes_only_the_stages_after_it(
     after = _hashes(copy)
     for stage in ("frames", "reconstruct", "georegister"):
         assert after[stage] == before[stage]
-    assert after["dense"] == before["dense"]  # the same cloud again, bit for bit
+    # the same cloud again, bit for bit; the LAS header also stamps the day the
+    # file was written (its creation day and year), which differs across midnight
+    assert after["dense"]["cloud.ply"] == before["dense"]["cloud.ply"]
+    assert _las_without_date(copy / "cloud.las") == _las_without_date(out / "cloud.las")
     assert (copy / "plants.csv").read_text() == (out / "plants.csv").read_text()
 
 
