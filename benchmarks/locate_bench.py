@@ -6,6 +6,10 @@ time, the per-stage timings of the last run (summary.json) and the peak resident
 memory (ru_maxrss of the children: sizes run smallest first, so each is a new peak).
 
     python benchmarks/locate_bench.py [--sizes 1e6 2e6 4.34e6 8.7e6] [--repeat 3]
+        [--family SEED:SENSING ...]
+
+With ``--family``, the clouds are fields of the family (`sitl/field_family.py`, e.g.
+``1000:sfm``) drawn at each size instead of the preset.
 """
 
 from __future__ import annotations
@@ -23,12 +27,18 @@ import numpy as np
 
 from sitl.field import PRESETS, make_field
 from sitl.field_cloud import sample_cloud
+from sitl.field_family import family_spec
 from sitl.field_io import write_field
 
 
-def run_size(n: int, preset: str, repeat: int) -> str:
+def run_size(n: int, preset: str, repeat: int, family: str | None = None) -> str:
+    if family:
+        seed, sensing = family.split(":")
+        spec = family_spec(int(seed), sensing, n).with_(n_points=n)
+    else:
+        spec = PRESETS[preset].with_(n_points=n)
     with tempfile.TemporaryDirectory() as tmp:
-        fld = make_field(PRESETS[preset].with_(n_points=n))
+        fld = make_field(spec)
         paths = write_field(Path(tmp), fld, sample_cloud(fld))
         cmd = [
             sys.executable,
@@ -64,10 +74,14 @@ def main() -> None:
     ap.add_argument("--sizes", type=float, nargs="+", default=[1e6, 2e6, 4.34e6, 8.7e6])
     ap.add_argument("--preset", default="cloud2")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--family", nargs="+", metavar="SEED:SENSING")
     args = ap.parse_args()
     print(f"{'points':>10} {'wall s':>7} {'peak MB':>8}  stages (s)")
-    for n in sorted(args.sizes):
-        print(run_size(int(n), args.preset, args.repeat), flush=True)
+    for field in args.family or [None]:
+        if field:
+            print(f"family field {field}")
+        for n in sorted(args.sizes):
+            print(run_size(int(n), args.preset, args.repeat, field), flush=True)
 
 
 if __name__ == "__main__":
