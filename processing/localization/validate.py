@@ -72,8 +72,8 @@ def validate_stems(
     return ok, reasons, failed
 
 
-# the peaks that tell how much of a stalk a leaf shows in this field: fewer
-# than this tell nothing
+# the leaf peaks that tell how much of a stalk a leaf shows in this field: a 90th
+# percentile of fewer than ten of them is their largest, one stray peak's
 LEAF_SAMPLE = 10
 
 
