@@ -4,7 +4,9 @@ Parses, reads JOBS, shows progress across the surveys, writes the farm's files."
 from __future__ import annotations
 
 import contextlib
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -102,6 +104,26 @@ def _options(args, user_error):
     )
 
 
+@contextlib.contextmanager
+def _ctrl_c_kept():
+    """While the batch runs, a Ctrl-C is remembered as well as raised: a
+    KeyboardInterrupt that lands inside the dask client's own machinery can be
+    lost there (seen in two full test runs of 2026-12-18, not found alone: the
+    batch ran on to the end and exited 0); the batch then stops when the next
+    survey ends, or at the end, as interrupted."""
+    interrupted = threading.Event()
+
+    def on_sigint(signum, frame):
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield interrupted
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def cmd_batch(args, user_error) -> int:
     from rich.console import Console
 
@@ -131,7 +153,7 @@ def cmd_batch(args, user_error) -> int:
     done: dict[str, object] = {}
     t0 = time.monotonic()
     try:
-        with open_client(opts) as client:
+        with _ctrl_c_kept() as interrupted, open_client(opts) as client:
             con.print(f"dask dashboard: {client.dashboard_link}")
             if videos and opts.scheduler:
                 daemonic = daemonic_workers(client)
@@ -146,10 +168,14 @@ def cmd_batch(args, user_error) -> int:
                 def finished(o):
                     done[o.job.folder] = o
                     on_done(o)
+                    if interrupted.is_set():
+                        raise KeyboardInterrupt
 
                 outcomes = run_batch(
                     client, jobs, farm, args.retries, finished, on_progress
                 )
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
     except KeyboardInterrupt:
         for j in jobs:
             if j.folder not in done:
