@@ -82,8 +82,8 @@ def fit_ground_plane(
     if -lo > hi:
         n, d, h = -n, -d, -h
     frac = float(np.mean(np.abs(q @ n - d) < thr))
-    below = -h[band & (h < 0)]  # a half-normal's median is 0.6745 sigma
-    sigma = float(np.median(below)) / 0.6745 if len(below) >= 100 else float("inf")
+    below = -h[band & (h < 0)]
+    sigma = half_normal_sigma(below) if len(below) >= 100 else float("inf")
     return Plane(
         normal=n,
         d=d + float(centre @ n),
@@ -91,6 +91,12 @@ def fit_ground_plane(
         inlier_fraction=frac,
         soil_sigma=sigma if sigma > 0 else float("inf"),
     )
+
+
+def half_normal_sigma(d: np.ndarray) -> float:
+    """The sigma of distances ``d`` (>= 0) to one side of a normal's middle: a
+    half-normal's median is 0.6745 sigma."""
+    return float(np.median(d)) / 0.6745
 
 
 def without_soil(sample: np.ndarray, plane: Plane) -> list[Plane]:

@@ -159,7 +159,12 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
     best, rs, keep = max(tried, key=lambda t: t[0])
     # the rows are those of all the crop that combs alike: a cut that keeps the
     # plants a slope lifts, or the tall ones, holds a few rows of the field's
-    same = [k for _, f, k in tried if _alike(f, rs)]
+    # (within the fine angle search's step and the comb's own 3 % window)
+    same = [
+        k
+        for _, f, k in tried
+        if rows.same_rows(f, rs.angle_rad, rs.spacing, deg=1.0, rel=0.03)
+    ]
     if len(same) > 1:
         union = np.logical_or.reduce(same)
         recount = rows.find_rows(
@@ -168,13 +173,6 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
         if not _no_rows(recount) and len(recount.offsets) > len(rs.offsets):
             rs = recount
     return rs, best
-
-
-def _alike(a, b) -> bool:
-    """Two combs of the same rows: the same angle and spacing, within the fine
-    search's step and the comb's own 3 % window."""
-    da = abs((a.angle_rad - b.angle_rad + np.pi / 2) % np.pi - np.pi / 2)
-    return da < np.radians(1.0) and abs(a.spacing / b.spacing - 1) < 0.03
 
 
 # a soil cell's level is its points' trimmed mean (ground.fit_soil_surface):
@@ -196,10 +194,10 @@ def _over_local_soil(uv: np.ndarray, h: np.ndarray, s_range) -> np.ndarray:
     surf = ground.fit_soil_surface(pts, cell_m=cell)
     r = h - surf.height_at(uv[:, 0], uv[:, 1])
     # the points under the median are soil: their spread below it is a
-    # half-normal's (median 0.6745 sigma), as the plane's soil_sigma is read
+    # half-normal's, as the plane's soil_sigma is read
     mid = float(np.median(r))
     below = mid - r[r < mid]
-    sigma = float(np.median(below)) / 0.6745 if len(below) else 0.0
+    sigma = ground.half_normal_sigma(below) if len(below) else 0.0
     return r > mid + CROP_SIGMAS * sigma
 
 

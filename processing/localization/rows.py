@@ -282,8 +282,14 @@ def _angle_diff(a: float, b: float) -> float:
     return (a - b + np.pi / 2) % np.pi - np.pi / 2
 
 
-def same_rows(rs, angle: float, spacing: float) -> bool:
+def same_rows(
+    rs,
+    angle: float,
+    spacing: float,
+    deg: float = AGREE_DEG,
+    rel: float = AGREE_SPACING,
+) -> bool:
+    """Whether ``rs`` are the rows at ``angle`` and ``spacing``: within ``deg``
+    degrees and a share ``rel`` of the spacing."""
     da = abs(_angle_diff(rs.angle_rad, angle))
-    return (
-        da <= np.radians(AGREE_DEG) and abs(rs.spacing / spacing - 1) <= AGREE_SPACING
-    )
+    return da <= np.radians(deg) and abs(rs.spacing / spacing - 1) <= rel
