@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 UNITS_PER_M = {"m": 1.0, "cm": 100.0, "mm": 1000.0}
+
+
+def thread_pool() -> ThreadPoolExecutor:
+    """Threads for a stage's independent pieces (angles, plants): numpy lets go
+    of the interpreter inside its loops, so they share the cores (four at most:
+    the pieces are a few milliseconds each)."""
+    return ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1))
 
 
 @dataclass(frozen=True)

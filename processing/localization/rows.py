@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from processing.localization.config import thread_pool
+
 log = logging.getLogger("processing")
 N_BINS = 4096
 MIN_PERIODS = 2.5  # a comb needs three rows; its outline's leakage has fewer periods
@@ -52,6 +54,15 @@ class RowSet:
     slices_agreeing: int = 1  # height slices of the crop that comb alike (field_frame)
 
 
+def _binned_extent(r: np.ndarray, h: np.ndarray, lo: float, width: float) -> float:
+    """``_extent(r)`` read off ``r``'s histogram ``h`` (bins of ``width`` from
+    ``lo``), to a bin: a 4096th of the crop's width, where sorting every angle's
+    points took most of the comb's time."""
+    cdf = np.count_nonzero(r < lo) + np.cumsum(h)
+    q1, q99 = np.searchsorted(cdf, [0.01 * len(r), 0.99 * len(r)])
+    return max(float(q99 - q1) * width, 1e-12)
+
+
 def _histogram(r: np.ndarray, lo: float, width: float) -> np.ndarray:
     idx = ((r - lo) / width).astype(np.int64)
     idx = idx[(idx >= 0) & (idx < N_BINS)]
@@ -77,24 +88,35 @@ def _band_power(
     idx = np.flatnonzero(band)
     if not len(idx):  # a crop too narrow for one spacing of the band
         return np.zeros((len(angles), 2))
-    out = []
-    for a in angles:
+
+    def one(a: float) -> tuple[float, float]:
         r = uv[:, 0] * np.cos(a) + uv[:, 1] * np.sin(a)
         h = _histogram(r, -span / 2, width)
         p = np.abs(np.fft.rfft(h - h.mean(), n=pad)) ** 2 / max(h.sum(), 1) ** 2 * env
         # a comb of narrow rows has a harmonic at 2f too; the plot's outline does not
         score = p[idx] + p[np.minimum(2 * idx, len(p) - 1)]
         # and rows repeat at least MIN_PERIODS times across the crop at this angle
-        score = np.where(freqs[idx] >= MIN_PERIODS / _extent(r), score, 0.0)
+        extent = _binned_extent(r, h, -span / 2, width)
+        score = np.where(freqs[idx] >= MIN_PERIODS / extent, score, 0.0)
         k = int(np.argmax(score))
-        out.append((score[k], freqs[idx[k]]))
-    return np.array(out)
+        return score[k], freqs[idx[k]]
+
+    with thread_pool() as pool:
+        return np.array(list(pool.map(one, angles)))
 
 
 def _dft_power(centres: np.ndarray, hist: np.ndarray, total: float, freqs: np.ndarray):
-    """|sum_r h(r) exp(-2 pi i f r)|^2 / n^2 per frequency: the comb's Hough vote,
-    its phase giving the rows' offset."""
-    z = np.exp(-2j * np.pi * np.outer(freqs, centres)) @ hist
+    """|sum_r h(r) exp(-2 pi i f r)|^2 / n^2 per frequency (``freqs`` evenly
+    spaced): the comb's Hough vote, its phase giving the rows' offset."""
+    # freqs are evenly spaced: each one's phasors are the last one's turned by
+    # exp(-2 pi i df r), a product where a matrix of exponentials took 0.1 s
+    df = freqs[1] - freqs[0] if len(freqs) > 1 else 0.0
+    v = hist * np.exp(-2j * np.pi * freqs[0] * centres)
+    turn = np.exp(-2j * np.pi * df * centres)
+    z = np.empty(len(freqs), dtype=complex)
+    for j in range(len(freqs)):
+        z[j] = v.sum()
+        v *= turn
     return np.abs(z) ** 2 / total**2, z
 
 
