@@ -65,7 +65,7 @@ def run_size(n: int, preset: str, repeat: int, family: str | None = None) -> str
     runs = ", ".join(f"{w:.2f}" for w in walls)
     return (
         f"{s['stats']['points']:>10,} {wall:7.2f} {peak_mb:8.0f}  {stages}  "
-        f"[{wall / n * 1e6:.2f} s per M points; runs {runs}]"
+        f"[{wall / s['stats']['points'] * 1e6:.2f} s per M points; runs {runs}]"
     )
 
 

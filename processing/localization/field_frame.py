@@ -154,12 +154,13 @@ def align(xyz, plane, rs, rot, upm):
     al = xyz @ rot.T
     al[:, 2] -= plane.d
     al /= upm
-    lo = al.min(axis=0)
-    lo[2] = 0.0
-    al[:, :2] -= lo[:2]
+    # column by column: numpy reduces an (N, 3) array over its rows 7x slower
+    lo = np.array([al[:, 0].min(), al[:, 1].min(), 0.0])
     frame = Frame(rot, (lo * upm) @ rot + plane.d * rot[2], upm)
     # metres within a plot: float32 keeps 0.01 mm and halves the memory traffic
-    return al.astype(np.float32), frame, np.sort(rs.offsets / upm - lo[1])
+    out = np.empty(al.shape, dtype=np.float32)
+    np.subtract(al, lo, out=out, casting="unsafe")  # in float64, then rounded
+    return out, frame, np.sort(rs.offsets / upm - lo[1])
 
 
 # Soil is seen between the rows: over the middle half of the inter-row lies about

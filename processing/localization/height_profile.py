@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
 
 PLANT_CELL_M = 0.01
 SOIL_CELL_M = 0.05
@@ -54,6 +53,10 @@ def _raster(xy, z, cell, lo, shape, how):
 def soil_mesh(soil_xyz: np.ndarray, cell: float = SOIL_CELL_M):
     """The soil raster meshed: f(x, y) -> soil z (linear over Delaunay triangles of
     the cells, nearest cell outside their hull)."""
+    # imported here: scipy.interpolate takes a quarter second, and only the
+    # density method's profile needs it
+    from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+
     lo = soil_xyz[:, :2].min(0)
     shape = tuple(((soil_xyz[:, :2].max(0) - lo) / cell).astype(int) + 1)
     r = _raster(soil_xyz[:, :2], soil_xyz[:, 2], cell, lo, shape, "median")

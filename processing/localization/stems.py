@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 MAX_LEAN = np.tan(np.radians(25.0))
 # a quarter of the height climbed: two or three internodes of a maize plant
@@ -28,15 +27,49 @@ class Stem:
 
 
 class PlantPoints:
-    """Spatial index over the plant points for per-plant queries."""
+    """The plant points binned on an XY grid, for per-plant queries: each grid
+    row's cells lie together, so a disc's points are a few slices, where a k-d
+    tree's lists of indices took most of the stems' time."""
 
-    def __init__(self, xyz: np.ndarray):
-        self.xyz = xyz
-        self.tree = cKDTree(xyz[:, :2], balanced_tree=False, compact_nodes=False)
+    # a plot of a hectare at most holds a few million cells of a few centimetres
+    MAX_CELLS = 4_000_000
+
+    def __init__(self, xyz: np.ndarray, cell_m: float = 0.05):
+        xy = xyz[:, :2]
+        # column by column: numpy reduces an (N, 3) array over its rows 7x slower
+        lo = [xy[:, i].min() for i in (0, 1)] if len(xy) else [0.0, 0.0]
+        hi = [xy[:, i].max() for i in (0, 1)] if len(xy) else [0.0, 0.0]
+        self.lo = np.array(lo, dtype=xyz.dtype)
+        span = np.array(hi, dtype=xyz.dtype) - self.lo
+        cell = max(cell_m, float(np.sqrt(np.prod(span + cell_m) / self.MAX_CELLS)))
+        self.inv = 1.0 / cell
+        self.nx = int(span[0] * self.inv) + 1
+        self.ny = int(span[1] * self.inv) + 1
+        c = ((xy - self.lo) * self.inv).astype(np.int32)  # >= 0: floor
+        np.minimum(c, np.array([self.nx - 1, self.ny - 1], dtype=np.int32), out=c)
+        ids = c[:, 1] * np.int32(self.nx) + c[:, 0]
+        self.xyz = xyz[np.argsort(ids)]
+        counts = np.bincount(ids, minlength=self.nx * self.ny)
+        self.starts = np.concatenate([[0], np.cumsum(counts)])
 
     def near(self, x: float, y: float, r: float) -> np.ndarray:
-        idx = self.tree.query_ball_point((x, y), r, return_sorted=False)
-        return self.xyz[np.asarray(idx, dtype=np.intp)]
+        """The points within ``r`` of (x, y) in the plane."""
+        # a ten-thousandth of a cell wider: the cells were read in float32
+        c0 = np.floor((np.array([x - r, y - r]) - self.lo) * self.inv - 1e-4)
+        c1 = np.floor((np.array([x + r, y + r]) - self.lo) * self.inv + 1e-4)
+        c0, c1 = c0.astype(int), c1.astype(int)
+        x0, x1 = max(c0[0], 0), min(c1[0], self.nx - 1)
+        y0, y1 = max(c0[1], 0), min(c1[1], self.ny - 1)
+        if x0 > x1 or y0 > y1:
+            return self.xyz[:0]
+        parts = [
+            self.xyz[
+                self.starts[cy * self.nx + x0] : self.starts[cy * self.nx + x1 + 1]
+            ]
+            for cy in range(y0, y1 + 1)
+        ]
+        p = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        return p[(p[:, 0] - x) ** 2 + (p[:, 1] - y) ** 2 <= r * r]
 
 
 def _fit_axis(

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from processing.localization.config import thread_pool
+
 
 @dataclass(frozen=True)
 class VoteGrid:
@@ -66,19 +68,24 @@ def cast_votes(
     side = max(
         1, int(round(2 * radius * np.sqrt(np.pi) / 2))
     )  # square of the disk's area
-    votes = np.zeros((ny, nx), np.float32)
-    for k in range(len(bounds) - 1):
-        weight = (
-            2.0 - 1.5 * (k + 0.5) * dz / z_cap_m
-        )  # stems stand on the soil; leaves float
+
+    def level(k: int) -> np.ndarray | None:
+        """The cells whose cylinder holds points at height level ``k``."""
         sl = fl[bounds[k] : bounds[k + 1]]
         if len(sl) == 0:
-            continue
+            return None
         occ = np.zeros(nx * ny, np.float32)
         occ[sl] = 1.0
-        votes += weight * (
-            ndimage.uniform_filter(occ.reshape(ny, nx), side, mode="constant") > 1e-6
-        )
+        return ndimage.uniform_filter(occ.reshape(ny, nx), side, mode="constant") > 1e-6
+
+    votes = np.zeros((ny, nx), np.float32)
+    with thread_pool() as pool:  # the levels are filtered side by side, summed in order
+        for k, held in enumerate(pool.map(level, range(len(bounds) - 1))):
+            if held is not None:
+                weight = (
+                    2.0 - 1.5 * (k + 0.5) * dz / z_cap_m
+                )  # stems stand on the soil; leaves float
+                votes += weight * held
     return VoteGrid(votes, float(x0), float(y0), cell_m, z_cap_m)
 
 

@@ -19,7 +19,7 @@ from processing.localization import (
     validate,
     voting,
 )
-from processing.localization.config import LocateConfig
+from processing.localization.config import LocateConfig, thread_pool
 from processing.plants import PlantMap
 
 # Rules that weigh against a candidate in the row prior instead of rejecting it:
@@ -125,7 +125,8 @@ def _extract(cands, row_y: np.ndarray, cfg: LocateConfig):
 
 def _stem_measurer(sl: ff.Soil, z_cap: float, cfg: LocateConfig):
     """measure(x, y, with_height=True) -> Stem, for this field's plant points."""
-    pp = stems.PlantPoints(sl.plants_xyz)
+    search_m = 0.4 * cfg.seed_spacing_m
+    pp = stems.PlantPoints(sl.plants_xyz, cell_m=search_m / 2)
     base_band = (sl.band_m, sl.band_m + max(0.06, 0.25 * z_cap))
 
     def measure(x: float, y: float, with_height: bool = True) -> stems.Stem:
@@ -138,7 +139,7 @@ def _stem_measurer(sl: ff.Soil, z_cap: float, cfg: LocateConfig):
             base_band,
             cfg.refine_positions,
             max(0.04, cfg.stalk_diameter_m),
-            0.4 * cfg.seed_spacing_m,
+            search_m,
             sl.canopy_m,
             with_height=with_height,
         )
@@ -153,12 +154,15 @@ def _measure(
     measure = _stem_measurer(sl, z_cap, cfg)
     votes = np.array([c.votes for c in kept])
     weak = votes < validate.WEAK * np.percentile(votes, 90)
-    measured = [
-        stems.unmeasured(c.x_m, c.y_m)
-        if cfg.validate_stems and w  # rejected anyway: not worth measuring
-        else measure(c.x_m, c.y_m)
-        for c, w in zip(kept, weak)
-    ]
+
+    def one(i: int) -> stems.Stem:
+        c = kept[i]
+        if cfg.validate_stems and weak[i]:  # rejected anyway: not worth measuring
+            return stems.unmeasured(c.x_m, c.y_m)
+        return measure(c.x_m, c.y_m)
+
+    with thread_pool() as pool:  # each plant is measured on its own points
+        measured = list(pool.map(one, range(len(kept))))
     ok, reasons = np.ones(len(kept), dtype=bool), {}
     failed = np.zeros(len(kept))
     if cfg.validate_stems:

@@ -192,6 +192,36 @@ def test_occupancy_votes_rank_a_stalk_over_a_dense_leaf():
         assert (abs(best.x_m - 1.0) < 0.02) == stalk_wins
 
 
+def test_the_combs_shortcuts_match_their_plain_forms():
+    """The comb's DFT by turning phasors and its extent read off the histogram
+    give what the matrix of exponentials and the sorted points give."""
+    r = np.concatenate([RNG.normal(0, 3, 20_000), RNG.uniform(-5, 8, 20_000)])
+    span = 2.2 * np.percentile(np.abs(r), 99.5)
+    width = span / rows.N_BINS
+    h = rows._histogram(r, -span / 2, width)
+    assert abs(rows._binned_extent(r, h, -span / 2, width) - rows._extent(r)) <= width
+    centres = -span / 2 + (np.arange(rows.N_BINS) + 0.5) * width
+    hd = h - h.mean()
+    for freqs in (np.linspace(0.2, 3.0, 600), np.linspace(0.97, 1.03, 301)):
+        p, z = rows._dft_power(centres, hd, h.sum(), freqs)
+        ref = np.exp(-2j * np.pi * np.outer(freqs, centres)) @ hd
+        assert np.allclose(z, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+        assert np.allclose(p, np.abs(ref) ** 2 / h.sum() ** 2)
+
+
+def test_plant_points_near_gives_every_point_of_the_disc():
+    """The grid index returns exactly the points within r, at any radius and
+    at the plot's edges and beyond, as a search over all points does."""
+    pts = RNG.uniform(0, 4, (50_000, 3)).astype(np.float32)
+    pp = stems.PlantPoints(pts, cell_m=0.05)
+    for x, y, r in RNG.uniform([-0.5, -0.5, 0.005], [4.5, 4.5, 0.9], (200, 3)):
+        got = pp.near(x, y, r)
+        want = pts[(pts[:, 0] - x) ** 2 + (pts[:, 1] - y) ** 2 <= r * r]
+        assert len(got) == len(want)
+        assert set(map(tuple, got)) == set(map(tuple, want))
+    assert len(stems.PlantPoints(pts[:0]).near(1.0, 1.0, 0.5)) == 0
+
+
 def test_extraction_row_check_and_suppression():
     c = [
         voting.Candidate(1.0, 1.0, 10),
