@@ -155,14 +155,13 @@ def _measure(
     votes = np.array([c.votes for c in kept])
     weak = votes < validate.WEAK * np.percentile(votes, 90)
 
-    def one(i: int) -> stems.Stem:
-        c = kept[i]
-        if cfg.validate_stems and weak[i]:  # rejected anyway: not worth measuring
+    def one(c, is_weak) -> stems.Stem:
+        if cfg.validate_stems and is_weak:  # rejected anyway: not worth measuring
             return stems.unmeasured(c.x_m, c.y_m)
         return measure(c.x_m, c.y_m)
 
     with thread_pool() as pool:  # each plant is measured on its own points
-        measured = list(pool.map(one, range(len(kept))))
+        measured = list(pool.map(one, kept, weak))
     ok, reasons = np.ones(len(kept), dtype=bool), {}
     failed = np.zeros(len(kept))
     if cfg.validate_stems:
