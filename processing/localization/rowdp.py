@@ -30,6 +30,10 @@ import numpy as np
 SPACING_CV = 0.3
 MISS_P = 0.10
 DOUBLE_P = 0.05
+# The field's own miss rate is read against MISS_P as a prior worth this many seed
+# slots: emergence differs from field to field (50-98 %), so a row's worth of
+# slots outweighs it, and a small plot's few slots do not read as "no misses"
+PRIOR_SLOTS = 10
 # A row interrupted (a wet spot, a hole in the cloud, a stretch hidden from the
 # camera) costs no more than three misses in a row: beyond that a longer gap is no
 # less likely, and the plants on either side still stand
@@ -119,13 +123,48 @@ def evidence_from_votes(votes: np.ndarray, typical: float) -> np.ndarray:
     return EVIDENCE_SLOPE * np.log(np.maximum(np.asarray(votes, float), 1e-12) / tau)
 
 
+def _unknown_slots(x, row_of, sure, spacing: float, extent) -> int:
+    """The seed slots whose state the candidates leave open: in each gap the sure
+    plants of a row leave (its ends too, from a slot before the plot's first
+    candidate to one after its last), the free slots that hold doubtful
+    candidates (at least half a spacing from the plants on either side; a
+    spacing apart, a slot each)."""
+    n = 0
+    for r in np.unique(row_of):
+        mine = row_of == r
+        doubt = x[mine & ~sure]
+        if not len(doubt):
+            continue
+        anchors = np.concatenate(
+            [[extent[0] - spacing], np.sort(x[mine & sure]), [extent[1] + spacing]]
+        )
+        for a, b in zip(anchors[:-1], anchors[1:]):
+            free = int(np.round((b - a) / spacing)) - 1
+            inside = np.sort(
+                doubt[(doubt > a + spacing / 2) & (doubt < b - spacing / 2)]
+            )
+            if free < 1 or not len(inside):
+                continue
+            groups = 1 + int(np.count_nonzero(np.diff(inside) >= spacing / 2))
+            n += min(free, groups)
+    return n
+
+
 def miss_rate(x, row_of, ev, spacing: float, extent) -> float:
-    """This field's share of seed slots without a plant: the candidates that are
-    surely plants on their own (positive log-odds) against the slots the rows
-    hold; between 2 % and 50 % (a stand under half the seeds is replanted)."""
+    """This field's share of seed slots without a plant, read from the slots whose
+    state is known: a sure plant (positive log-odds on its own) stands there, or no
+    candidate does. A slot holding only doubtful candidates is what the prior is
+    to judge, so it counts on neither side (counted as a miss, as it was, a field
+    whose clouds lose some plants' stalks read misses cheap and dropped those
+    plants). Read against MISS_P, worth PRIOR_SLOTS slots; between 2 % and 50 %
+    (a stand under half the seeds is replanted)."""
+    x, row_of, sure = np.asarray(x, float), np.asarray(row_of), np.asarray(ev) > 0
     slots = len(np.unique(row_of)) * ((extent[1] - extent[0]) / spacing + 1)
-    sure = float(np.count_nonzero(ev > 0))
-    return float(np.clip(1.0 - sure / max(slots, 1.0), 0.02, 0.5))
+    open_ = min(_unknown_slots(x, row_of, sure, spacing, extent), max(slots - 1.0, 0.0))
+    known = max(slots - open_, 1.0)
+    missed = max(known - np.count_nonzero(sure), 0.0)
+    rate = (missed + MISS_P * PRIOR_SLOTS) / (known + PRIOR_SLOTS)
+    return float(np.clip(rate, 0.02, 0.5))
 
 
 def choose_plants(

@@ -23,8 +23,12 @@ from processing.localization.config import LocateConfig, thread_pool
 from processing.plants import PlantMap
 
 # Rules that weigh against a candidate in the row prior instead of rejecting it:
-# a leaf's peak beside a stronger plant, a base without stem points; each counts
-# as the log-odds of a rule right nineteen times in twenty
+# a leaf's peak beside a stronger plant, a base without stem points (and, where
+# no leaf reaches the next seed's place, a stalk seen in pieces). Failing them
+# counts as the log-odds of a rule right nineteen times in twenty, once however
+# many fail: they read one thing, how little of a plant the cloud shows there
+# (few votes beside a neighbour's, few stalk points at the soil, a stalk in
+# pieces), so a plant whose stalk the cloud lost fails them together
 SOFT_RULES = ("leaf_of_neighbour", "no_stem")
 RULE_LOG_ODDS = float(np.log(19.0))
 # A leaf reaches out from its stalk about half its plant's height at most (maize
@@ -177,14 +181,14 @@ def _measure(
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
     if cfg.row_prior and ok.any():
-        # each soft rule a candidate fails counts against it
+        # a candidate failing soft rules is weighed against, once (see SOFT_RULES)
         ok, reasons["row_prior"] = rowdp.keep_on_rows(
             xy_stem,
             votes,
             ok,
             row_y,
             cfg.seed_spacing_m,
-            RULE_LOG_ODDS * np.asarray(failed),
+            RULE_LOG_ODDS * np.minimum(np.asarray(failed), 1.0),
         )
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles

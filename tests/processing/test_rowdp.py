@@ -6,7 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from processing.localization.rowdp import RowPrior, choose_plants, choose_row
+from processing.localization.rowdp import (
+    MISS_P,
+    PRIOR_SLOTS,
+    RowPrior,
+    choose_plants,
+    choose_row,
+    miss_rate,
+)
 
 
 def _row(n=12, s=0.2):
@@ -66,3 +73,39 @@ def test_a_rule_failed_weighs_against_a_candidate():
     assert choose_plants(x, rows, votes, 0.2).all()
     keep = choose_plants(x, rows, votes, 0.2, penalty=pen)
     assert not keep[6] and keep[np.arange(len(x)) != 6].all()
+
+
+def test_the_miss_rate_is_read_from_the_slots_whose_state_is_known():
+    """Twelve slots a row: ten sure plants, one slot empty, one holding only a
+    weak candidate. The weak one is what the prior judges, so it counts neither
+    as a plant nor as a miss: 1 missed of 11 known slots, not 2 of 12 (each read
+    against the agronomic prior, worth PRIOR_SLOTS slots). A weak leaf peak
+    midway between two sure plants leaves no slot open."""
+    x = _row()
+    sure = np.ones(len(x), bool)
+    sure[[3, 8]] = False
+    x_c, ev = x[sure], np.ones(sure.sum())
+    doubt = np.r_[x[3], x[5] + 0.1]  # in the empty slot 3; midway 5-6 (a leaf)
+    xs, evs = np.r_[x_c, doubt], np.r_[ev, -1.0, -1.0]
+    rows = np.zeros(len(xs), int)
+    extent = (0.0, x[-1])
+    prior = MISS_P * PRIOR_SLOTS
+    read = miss_rate(xs, rows, evs, 0.2, extent)
+    assert np.isclose(read, (1 + prior) / (11 + PRIOR_SLOTS))
+    # read from the sure plants alone, both slots would count as misses
+    alone = miss_rate(x_c, rows[: len(x_c)], ev, 0.2, extent)
+    assert np.isclose(alone, (2 + prior) / (12 + PRIOR_SLOTS)) and alone > read
+
+
+def test_weak_plants_in_a_gappy_stand_are_kept():
+    """A row where a third of the plants give a third of the votes and fail a
+    stalk rule (an SfM cloud that lost their stalks): read from the sure plants
+    alone the field would seem to miss a third of its seeds, and misses would be
+    cheap enough to drop them; read from the known slots they stay."""
+    x = _row(18)
+    votes = np.ones(len(x))
+    weak = np.arange(len(x)) % 3 == 1
+    votes[weak] = 0.4
+    pen = np.where(weak, np.log(19.0), 0.0)
+    keep = choose_plants(x, np.zeros(len(x), int), votes, 0.2, penalty=pen)
+    assert keep.all()
