@@ -30,3 +30,23 @@ def exit_with_parent() -> threading.Thread | None:
     t = threading.Thread(target=watch, name="exit-with-parent", daemon=True)
     t.start()
     return t
+
+
+def skip_teardown_at_exit() -> None:
+    """In a worker whose results leave through its queue (the picture painter):
+    end the process, once everything else registered to run at exit has run,
+    without the interpreter's teardown, which frees every loaded module's objects
+    one by one (0.2 s with matplotlib loaded, and the survey waits for it). The
+    standard streams are flushed first; the files it wrote are closed already."""
+    import atexit
+    import sys
+
+    def end() -> None:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # closed, or its reader is gone
+                pass
+        os._exit(0)
+
+    atexit.register(end)  # registered first, so run last

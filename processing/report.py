@@ -11,11 +11,12 @@ from processing.plants import PlantMap
 
 
 def _warm_up() -> None:
-    """In the painter process: end with the survey's process, and import the
-    plotting library ahead of time."""
-    from processing.lifetime import exit_with_parent
+    """In the painter process: end with the survey's process, skip the interpreter's
+    teardown at the end, and import the plotting library ahead of time."""
+    from processing.lifetime import exit_with_parent, skip_teardown_at_exit
 
     exit_with_parent()
+    skip_teardown_at_exit()
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
 
