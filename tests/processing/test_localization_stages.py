@@ -547,15 +547,18 @@ def test_seedlings_with_their_soil_cut_away_are_read_without_soil():
     (development family seed 69, TLS-like). Read over a soil (a plane through the
     plants' own lower parts) only their tips stand above the crop cut and no rows
     show; the whole cloud combs at 0.98, so it is read without soil: a map, its
-    heights over the stalks' bases (it was refused: no crop rows). One edge row,
-    thinner than the others, is still lost (71 % found)."""
+    heights over the stalks' bases (it was refused: no crop rows). Its rows stand
+    10 cm apart in height across the field; combed only over a cut 7 cm above the
+    base plane, the lowest row's seedlings fell under it, and that row was lost
+    (71 % found). Without soil every point over the plane is combed too."""
     spec, sc = _family_cloud(69, "tls", 2_000_000)
     assert spec.soil_cut_m is not None and spec.height_m[1] < 0.12
     pm = _locate_with_planter(sc, spec)
     assert pm.stats["height_base"] != "soil"
+    assert len(pm.rows) == spec.n_rows
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     score = _score(pm, sc, spec)
-    assert score.found >= 0.65 and score.precision >= 0.95
+    assert score.found >= 0.95 and score.precision >= 0.95
     assert score.height_mae_cm < 3.0
 
 
