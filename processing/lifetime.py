@@ -36,7 +36,7 @@ def skip_teardown_at_exit() -> None:
     """In a worker whose results leave through its queue (the picture painter):
     end the process, once everything else registered to run at exit has run,
     without the interpreter's teardown, which frees every loaded module's objects
-    one by one (0.2 s with matplotlib loaded, and the survey waits for it). The
+    one by one (0.13-0.17 s with matplotlib loaded, and the survey waits for it). The
     standard streams are flushed first; the files it wrote are closed already."""
     import atexit
     import sys

@@ -154,10 +154,10 @@ def miss_rate(x, row_of, ev, spacing: float, extent) -> float:
     """This field's share of seed slots without a plant, read from the slots whose
     state is known: a sure plant (positive log-odds on its own) stands there, or no
     candidate does. A slot holding only doubtful candidates is what the prior is
-    to judge, so it counts on neither side (counted as a miss, as it was, a field
-    whose clouds lose some plants' stalks read misses cheap and dropped those
-    plants). Read against MISS_P, worth PRIOR_SLOTS slots; between 2 % and 50 %
-    (a stand under half the seeds is replanted)."""
+    to judge, so it counts on neither side: counted as a miss, a field whose cloud
+    lost some plants' stalks would read misses as cheap and drop those plants.
+    Read against MISS_P, worth PRIOR_SLOTS slots; between 2 % and 50 % (a stand
+    under half the seeds is replanted)."""
     x, row_of, sure = np.asarray(x, float), np.asarray(row_of), np.asarray(ev) > 0
     slots = len(np.unique(row_of)) * ((extent[1] - extent[0]) / spacing + 1)
     open_ = min(_unknown_slots(x, row_of, sure, spacing, extent), max(slots - 1.0, 0.0))
