@@ -131,11 +131,6 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
     if CROP_SIGMAS * plane.soil_sigma < LOW_CUT * cuts[0]:
         cuts.append(CROP_SIGMAS * plane.soil_sigma)
     keeps = [(h > cut) & top for cut in cuts]
-    # no soil under the plane: every point over it is crop, the lowest the
-    # stalks' bases. A cut over the plane loses the seedlings of the rows a slope
-    # leaves lowest, so all the points count the rows found; they do not choose
-    # the comb (weeds' bases and what the soil's cut left comb at chance steps)
-    count_all = None if np.isfinite(plane.soil_sigma) else (h > 0.0) & top
     # the crop's spread bounds the spacings searched; before any cut is read,
     # the cloud's (a local relief's cells are sized to it)
     big = [k for k in keeps if k.sum() >= 300]
@@ -170,8 +165,13 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
         for _, f, k in tried
         if rows.same_rows(f, rs.angle_rad, rs.spacing, deg=1.0, rel=0.03)
     ]
-    if count_all is not None:
-        same.append(count_all)
+    if not np.isfinite(plane.soil_sigma):
+        # no soil under the plane: every point over it is crop, the lowest the
+        # stalks' bases. A cut over the plane loses the seedlings of the rows a
+        # slope leaves lowest, so all the points count the rows found; they do
+        # not choose the comb (weeds' bases and what the soil's cut left comb at
+        # chance steps)
+        same.append((h > 0.0) & top)
     if len(same) > 1:
         union = np.logical_or.reduce(same)
         recount = rows.find_rows(

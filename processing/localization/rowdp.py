@@ -132,7 +132,7 @@ def _unknown_slots(x, row_of, sure, spacing: float, extent) -> int:
     n = 0
     for r in np.unique(row_of):
         mine = row_of == r
-        doubt = x[mine & ~sure]
+        doubt = np.sort(x[mine & ~sure])
         if not len(doubt):
             continue
         anchors = np.concatenate(
@@ -140,9 +140,7 @@ def _unknown_slots(x, row_of, sure, spacing: float, extent) -> int:
         )
         for a, b in zip(anchors[:-1], anchors[1:]):
             free = int(np.round((b - a) / spacing)) - 1
-            inside = np.sort(
-                doubt[(doubt > a + spacing / 2) & (doubt < b - spacing / 2)]
-            )
+            inside = doubt[(doubt > a + spacing / 2) & (doubt < b - spacing / 2)]
             if free < 1 or not len(inside):
                 continue
             groups = 1 + int(np.count_nonzero(np.diff(inside) >= spacing / 2))
@@ -160,8 +158,7 @@ def miss_rate(x, row_of, ev, spacing: float, extent) -> float:
     under half the seeds is replanted)."""
     x, row_of, sure = np.asarray(x, float), np.asarray(row_of), np.asarray(ev) > 0
     slots = len(np.unique(row_of)) * ((extent[1] - extent[0]) / spacing + 1)
-    open_ = min(_unknown_slots(x, row_of, sure, spacing, extent), max(slots - 1.0, 0.0))
-    known = max(slots - open_, 1.0)
+    known = max(slots - _unknown_slots(x, row_of, sure, spacing, extent), 1.0)
     missed = max(known - np.count_nonzero(sure), 0.0)
     rate = (missed + MISS_P * PRIOR_SLOTS) / (known + PRIOR_SLOTS)
     return float(np.clip(rate, 0.02, 0.5))

@@ -85,8 +85,8 @@ if __name__ == "__main__":
 
 
 def test_a_worker_skips_the_teardown_but_not_its_exit_handlers(tmp_path):
-    """The painter ends without the interpreter's teardown (0.2 s with matplotlib
-    loaded, which every survey waited for): handlers registered to run at exit
+    """The painter ends without the interpreter's teardown (0.13-0.17 s with
+    matplotlib loaded, which every survey waited for): handlers registered to run at exit
     still run, its output is flushed, and it ends with status 0."""
     script = tmp_path / "child.py"
     script.write_text(CHILD_AT_EXIT)
