@@ -1,16 +1,22 @@
 """The ToF paper's method (Vázquez-Arellano et al. 2018), on the same ground, rows
 and soil stages as the voting method:
 
-1. a bivariate point-density histogram of the plant points and its regional maxima;
+1. a bivariate point-density histogram of the plant points (those of the stalks'
+   zone, the lowest STALK_ZONE_M) and its regional maxima;
 2. a radius filter on the closest Euclidean distance between maxima (densest first,
    none closer than half the seed spacing to a kept one), and the row check;
 3. single-plant segmentation: a cylinder of points around each maximum;
 4. a local RANSAC plane through the lowest points in and around the cylinder strips
    the soil under the plant;
 5. DBSCAN keeps the plant's own cluster (the one at the axis that reaches down to
-   the soil); a maximum without one is a leaf of a neighbour, not a plant;
+   the soil); a maximum without one is a leaf of a neighbour, not a plant, unless
+   the clusters on its axis (a stalk seen in pieces) reach the soil, which the row
+   prior then weighs;
 6. the stem at the middle of that cluster's lowest part, the height its top over
-   the local soil plane.
+   the local soil plane (or the top of its stalk followed up from the stem, where
+   the plant leans out of the cylinder);
+7. the row tolerance from the field's strong plants, and the planter's spacing as
+   a prior along each row (rowdp), as for the voting method.
 
 Every point then carries the id of the plant it belongs to (``PlantMap.labels``).
 It needs no stalk evidence beyond a plant that stands on the soil, so it also suits
@@ -26,10 +32,11 @@ from scipy.spatial import cKDTree
 from processing.cloud import PointCloud
 from processing.errors import LocateError
 from processing.localization import field_frame as ff
-from processing.localization import height_profile, row_search
+from processing.localization import height_profile, row_search, rowdp, stems, validate
 from processing.localization import map_output as mo
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
+from processing.localization.voting_method import RULE_LOG_ODDS
 from processing.plants import PlantMap
 
 CELL_M = 0.005
@@ -46,6 +53,24 @@ FALLBACK = 0.6  # more maxima than this not on the soil: the stems are not resol
 CANOPY_UPPER = 0.3
 CANOPY_SIGMA_M = 0.015
 CANOPY_RADIUS = 0.8
+# The ToF paper's plants were V1-V4 seedlings (under 40 cm): the whole plant makes
+# its histogram, densest at the stalk and whorl. A taller plant's leaves spread
+# over its neighbours' places and fill the histogram there, so only the points of
+# the stalks' zone count: the lowest 45 cm, where the stalk stands among the
+# lowest leaves (the height the voting method caps its votes at)
+STALK_ZONE_M = 0.45
+# A stalk seen in pieces (holes, a sparse ToF return) breaks into several DBSCAN
+# clusters, and the one nearest the axis may be the leaves above it. The clusters
+# with a point this close to the maximum's axis are then the plant: a maize
+# stalk's radius (1-3 cm across) and a centimetre of range noise
+AXIS_M = 0.02
+# the row tolerance from the strong plants' distances from their rows: four
+# robust standard deviations (a plant's lateral seeding error is normal)
+TOL_SIGMAS = 4.0
+MIN_STRONG = 8  # fewer strong plants than this read no spread
+# a plant's density is weighed against its row's within this many seed spacings
+# on either side: five seed slots, the stretch a planter's pass sows alike
+LOCAL_SLOTS = 2.5
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -111,10 +136,11 @@ def dbscan(pts: np.ndarray, eps: float, min_points: int = 5) -> np.ndarray:
     return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False))
 
 
-def _segment(al_plane, h_soil, tree_all, x, y, r, band, rng, eps):
+def _segment(al_plane, h_soil, tree_all, x, y, r, band, rng, eps, axis_m=0.0):
     """The plant's points at (x, y): indices into the cloud, stem x, y, height.
     ``al_plane``: aligned points, z over the plane; ``h_soil``: z over the soil
-    surface."""
+    surface. With ``axis_m``, the plant is every cluster with a point that close
+    to the axis, and its stem the middle of those points' lowest part."""
     idx = np.array(tree_all.query_ball_point([x, y], 2.0 * r), int)
     if len(idx) < 10:
         return None
@@ -137,8 +163,15 @@ def _segment(al_plane, h_soil, tree_all, x, y, r, band, rng, eps):
         np.bincount(near).argmax() if len(near) else np.bincount(lab[lab >= 0]).argmax()
     )
     mine = lab == own
+    if axis_m > 0:
+        on_axis = np.unique(lab[(lab >= 0) & (d <= axis_m)])
+        if len(on_axis):
+            mine = np.isin(lab, on_axis)
     top = float(np.percentile(pts[mine, 2], 99))
-    base = pts[mine & (pts[:, 2] <= band + REACH * top)]
+    low = mine & (pts[:, 2] <= band + REACH * top)
+    if axis_m > 0:
+        low &= d <= axis_m
+    base = pts[low]
     if len(base) < 3 or pts[mine, 2].min() > band + REACH * top:
         return None  # it does not come down to the soil: a neighbour's leaf
     sx, sy = np.median(base[:, 0]), np.median(base[:, 1])
@@ -165,7 +198,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     p = sl.plants_xyz
     half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima
-        peaks = maxima(p[:, :2], CELL_M, SIGMA_M, half)
+        peaks = maxima(p[p[:, 2] <= STALK_ZONE_M, :2], CELL_M, SIGMA_M, half)
     with timer.stage("extract"):  # the row check, then the radius filter
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
         kept = _on_rows(peaks, row_y, tol, half)
@@ -178,25 +211,44 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         tree_all = cKDTree(al_soil[:, :2])
         spacing = _spacing(p)
         eps = float(np.clip(EPS_SPACINGS * spacing, 0.01, 0.05))
-        measured, votes, members = [], [], []
+        measured, votes, members, penalty = [], [], [], []
         rejected = 0
         for x, y, v in kept:
-            seg = _segment(
-                al_soil, al[:, 2], tree_all, x, y, 0.8 * half, sl.band_m, rng, eps
-            )
+            args = (al_soil, al[:, 2], tree_all, x, y, 0.8 * half, sl.band_m, rng, eps)
+            seg, pen = _segment(*args), 0.0
+            if seg is None and cfg.row_prior:  # a stalk in pieces, weighed by it
+                seg, pen = _segment(*args, AXIS_M), RULE_LOG_ODDS
             if seg is None:
                 rejected += 1
                 continue
             idx, sx, sy, top, nb = seg
+            top = max(top, _tracked_top(al, tree_all, sx, sy, half, sl, cfg))
             measured.append(Stem(sx, sy, (0.0, 0.0), top, nb, len(idx), 1.0))
             votes.append(v)
             members.append(idx)
+            penalty.append(pen)
         unresolved = rejected > FALLBACK * len(kept)
         if unresolved:  # stems not in the cloud: the canopy's own maxima
             measured, votes, members = _canopy_maxima(p, row_y, tol, half, sl)
         if not measured:
             raise LocateError("no plant stands on the soil under the density maxima")
         votes = np.array(votes)
+        ok = np.ones(len(measured), bool)
+        dropped, stem_tol = {"off_row": 0, "row_prior": 0}, tol
+        if not unresolved and cfg.adaptive_row_tolerance:
+            ok, stem_tol = _near_rows(
+                measured, votes, np.array(penalty), row_y, tol, cfg
+            )
+            dropped["off_row"] = int((~ok).sum())
+        if not unresolved and cfg.row_prior and ok.any():
+            xy = np.array([[m.x_m, m.y_m] for m in measured])
+            ev = _local_evidence(xy, votes, ok, row_y, cfg.seed_spacing_m)
+            ok, dropped["row_prior"] = rowdp.keep_on_rows(
+                xy, ev, ok, row_y, cfg.seed_spacing_m, np.array(penalty)
+            )
+        measured = [m for m, k in zip(measured, ok) if k]
+        members = [m for m, k in zip(members, ok) if k]
+        votes = votes[ok]
         ok = np.ones(len(measured), bool)
         doubles = np.zeros(len(measured), bool)
     with timer.stage("output"):
@@ -217,10 +269,10 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "height_base": sl.base,
         "hough_contrast": round(rs.hough_contrast, 4),
         "hough_slices_agreeing": rs.slices_agreeing,
-        "row_tolerance_m": round(tol, 4),
+        "row_tolerance_m": round(stem_tol, 4),
         "density_maxima": len(peaks),
         "after_radius_filter": len(kept),
-        "rejected": {"not_on_the_soil": rejected},
+        "rejected": {"not_on_the_soil": rejected, **dropped},
         "stems_resolved": not unresolved,
         "canopy_height_p95_m": round(sl.canopy_m, 4),
         "segmented_points": int((labels >= 0).sum()),
@@ -252,6 +304,60 @@ def _on_rows(peaks: np.ndarray, row_y: np.ndarray, tol: float, radius: float):
         return on_row
     on_row = on_row[on_row[:, 2] >= MIN_PEAK * np.percentile(on_row[:, 2], 90)]
     return on_row[radius_filter(on_row, radius)]
+
+
+def _tracked_top(al, tree_all, sx, sy, half: float, sl, cfg: LocateConfig) -> float:
+    """The top of the stalk followed up from the stem (stems' track, as the voting
+    method measures it). A plant whose top leans out of its cylinder (15 degrees
+    at 2 m is half a metre) leaves its segment's top low; the track follows the
+    lean up to a quarter of the canopy's height off the stem."""
+    reach = 0.8 * half + 0.25 * sl.canopy_m
+    idx = np.array(tree_all.query_ball_point([sx, sy], reach), int)
+    wide = al[idx] if len(idx) else np.zeros((0, 3))
+    wide = wide[wide[:, 2] > sl.band_m]
+    radius = max(0.04, cfg.stalk_diameter_m)  # the voting method's height radius
+    return stems.stalk_top(wide, sx, sy, radius, sl.canopy_m)
+
+
+def _local_evidence(xy, votes, ok, row_y, spacing: float) -> np.ndarray:
+    """Each candidate's density against its row's candidates within
+    LOCAL_SLOTS seed spacings of it: a plant's density grows with its size,
+    and a stretch of a row that came up late holds small plants, whose place a
+    field-wide typical would read as a leaf's."""
+    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    field = float(np.median(votes[ok]))
+    local = np.full(len(votes), field)
+    for i in np.flatnonzero(ok):
+        near = (
+            ok
+            & (row_of == row_of[i])
+            & (np.abs(xy[:, 0] - xy[i, 0]) <= LOCAL_SLOTS * spacing)
+        )
+        local[i] = np.median(votes[near])
+    return votes / np.maximum(local, 1e-12)
+
+
+def _near_rows(measured, votes, penalty, row_y, tol: float, cfg: LocateConfig):
+    """The stems within the row tolerance the field's strong plants need (a whole
+    segment on the soil, density over validate.STRONG of the 90th percentile):
+    TOL_SIGMAS of their robust spread from the rows, between the configured
+    tolerance and ``tol``. Leaves across wide rows make maxima whose clusters
+    reach the soil a decimetre and more off the row. Returns the mask and the
+    tolerance."""
+    xy = np.array([[m.x_m, m.y_m] for m in measured])
+    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    res = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
+    strong = (penalty == 0) & (votes >= validate.STRONG * np.percentile(votes, 90))
+    for r in np.unique(row_of):  # each row its own line: the planter's pass
+        mine = row_of == r
+        fit = mine & strong
+        if fit.sum() >= 3 and np.ptp(xy[fit, 0]) > 0:
+            b, a = np.polyfit(xy[fit, 0], xy[fit, 1], 1)
+            res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
+    if strong.sum() >= MIN_STRONG:
+        spread = 1.4826 * float(np.median(res[strong]))
+        tol = float(np.clip(TOL_SIGMAS * spread, cfg.row_tolerance_m, tol))
+    return res <= tol, tol
 
 
 def _canopy_maxima(p, row_y, tol, half, sl):

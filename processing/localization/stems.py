@@ -236,6 +236,12 @@ def _track_top(
     return supported_top(np.concatenate(taken)) if taken else 0.0
 
 
+def stalk_top(p: np.ndarray, x: float, y: float, radius: float, canopy_m: float):
+    """The supported top of the stalk standing at (x, y), followed up through the
+    points ``p`` (heights over the soil) from the soil, with no fitted axis."""
+    return _track_top(p, x, y, 0.0, 0.0, 0.0, radius, canopy_m)
+
+
 def _continuity(z: np.ndarray, lo: float, hi: float, level_m: float = 0.015) -> float:
     """A stalk stands continuously from the soil up; a leaf crosses a few levels.
     The share of height levels (16, or fewer of 1.5 cm on a small plant) with points."""

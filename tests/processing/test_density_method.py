@@ -179,3 +179,78 @@ def test_auto_keeps_the_map_nearer_the_planter(tof_small, monkeypatch):
         assert "no crop rows" in str(exc)
     else:
         raise AssertionError("both methods failed, and auto gave a map")
+
+
+def _stalk_cloud(rng, pieces, axis=(0.0, 0.0), leaf=None):
+    """Soil (z = 0) over 30 cm square, a stalk 1 cm across on ``axis`` seen in
+    ``pieces`` (z ranges), and an optional leaf blob (centre, z)."""
+    soil = np.column_stack(
+        [rng.uniform(-0.15, 0.15, (3000, 2)), rng.normal(0, 0.002, 3000)]
+    )
+    parts = [soil]
+    for lo, hi in pieces:
+        n = int(400 * (hi - lo))
+        a = rng.uniform(0, 2 * np.pi, n)
+        parts.append(
+            np.column_stack(
+                [
+                    axis[0] + 0.005 * np.cos(a),
+                    axis[1] + 0.005 * np.sin(a),
+                    rng.uniform(lo, hi, n),
+                ]
+            )
+        )
+    if leaf is not None:
+        (lx, ly), lz = leaf
+        parts.append(
+            np.column_stack(
+                [
+                    rng.normal(lx, 0.01, 150),
+                    rng.normal(ly, 0.01, 150),
+                    rng.normal(lz, 0.01, 150),
+                ]
+            )
+        )
+    return np.vstack(parts)
+
+
+def test_a_stalk_seen_in_pieces_is_segmented_on_its_axis():
+    """The stalk's lowest 25 cm and, after a 35 cm hole, the rest up to 1.2 m: the
+    cluster nearest the axis is the upper piece, which does not reach the soil, so
+    the paper's rule refuses the plant; the clusters on the axis together do. A
+    leaf blob floating off the stalk is refused either way."""
+    from scipy.spatial import cKDTree
+
+    from processing.localization.density_method import AXIS_M, _segment
+
+    rng = np.random.default_rng(3)
+    pts = _stalk_cloud(rng, [(0.01, 0.25), (0.6, 1.2)])
+    tree = cKDTree(pts[:, :2])
+    args = (pts, pts[:, 2], tree, 0.0, 0.0, 0.06, 0.01, rng, 0.05)
+    assert _segment(*args) is None
+    seg = _segment(*args, AXIS_M)
+    assert seg is not None
+    _, sx, sy, top, _ = seg
+    assert np.hypot(sx, sy) < 0.01 and abs(top - 1.2) < 0.05
+    # a leaf at 50 cm, 4 cm off a stalk that stands whole: not on the leaf's axis
+    pts = _stalk_cloud(rng, [(0.01, 0.3)], axis=(0.04, 0.0), leaf=((0.0, 0.0), 0.5))
+    tree = cKDTree(pts[:, :2])
+    args = (pts, pts[:, 2], tree, 0.0, 0.0, 0.06, 0.01, rng, 0.02)
+    assert _segment(*args) is None and _segment(*args, AXIS_M) is None
+
+
+def test_a_tall_tof_field_is_read_in_its_stalks_zone():
+    """Development ToF field 44 of the family: maize 1.7-2.4 m, leaves across
+    rows 0.78 m apart, stalks seen in part, 0.5 M points. The whole plants'
+    density peaks on leaves and the paper's segmentation refuses stalks seen in
+    pieces: 60 % found at 94 %, height MAE 15 cm, before the histogram was read
+    in the stalks' zone, a stalk in pieces was weighed by the row prior and a
+    leaning top was followed up its stalk (measured 95 % at 100 %, 4.0 cm)."""
+    from tests.processing.test_localization_stages import _family_cloud
+
+    spec, sc = _family_cloud(44, "tof", 500_000)
+    cfg = _cfg(spec, units="m")
+    pm = locate(PointCloud(sc.xyz, sc.rgb), cfg)
+    s = score_map(pm.plants, sc.truth, spec.seed_spacing_m / 2, 1.0)
+    assert s.found >= 0.9 and s.precision >= 0.95
+    assert s.height_mae_cm <= 6.0
