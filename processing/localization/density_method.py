@@ -64,13 +64,6 @@ STALK_ZONE_M = 0.45
 # with a point this close to the maximum's axis are then the plant: a maize
 # stalk's radius (1-3 cm across) and a centimetre of range noise
 AXIS_M = 0.02
-# the row tolerance from the strong plants' distances from their rows: four
-# robust standard deviations (a plant's lateral seeding error is normal)
-TOL_SIGMAS = 4.0
-MIN_STRONG = 8  # fewer strong plants than this read no spread
-# a plant's density is weighed against its row's within this many seed spacings
-# on either side: five seed slots, the stretch a planter's pass sows alike
-LOCAL_SLOTS = 2.5
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -236,13 +229,13 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         ok = np.ones(len(measured), bool)
         dropped, stem_tol = {"off_row": 0, "row_prior": 0}, tol
         if not unresolved and cfg.adaptive_row_tolerance:
-            ok, stem_tol = _near_rows(
+            ok, stem_tol = validate.near_row_lines(
                 measured, votes, np.array(penalty), row_y, tol, cfg
             )
             dropped["off_row"] = int((~ok).sum())
         if not unresolved and cfg.row_prior and ok.any():
             xy = np.array([[m.x_m, m.y_m] for m in measured])
-            ev = _local_evidence(xy, votes, ok, row_y, cfg.seed_spacing_m)
+            ev = rowdp.local_evidence(xy, votes, ok, row_y, cfg.seed_spacing_m)
             ok, dropped["row_prior"] = rowdp.keep_on_rows(
                 xy, ev, ok, row_y, cfg.seed_spacing_m, np.array(penalty)
             )
@@ -317,47 +310,6 @@ def _tracked_top(al, tree_all, sx, sy, half: float, sl, cfg: LocateConfig) -> fl
     wide = wide[wide[:, 2] > sl.band_m]
     radius = max(0.04, cfg.stalk_diameter_m)  # the voting method's height radius
     return stems.stalk_top(wide, sx, sy, radius, sl.canopy_m)
-
-
-def _local_evidence(xy, votes, ok, row_y, spacing: float) -> np.ndarray:
-    """Each candidate's density against its row's candidates within
-    LOCAL_SLOTS seed spacings of it: a plant's density grows with its size,
-    and a stretch of a row that came up late holds small plants, whose place a
-    field-wide typical would read as a leaf's."""
-    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
-    field = float(np.median(votes[ok]))
-    local = np.full(len(votes), field)
-    for i in np.flatnonzero(ok):
-        near = (
-            ok
-            & (row_of == row_of[i])
-            & (np.abs(xy[:, 0] - xy[i, 0]) <= LOCAL_SLOTS * spacing)
-        )
-        local[i] = np.median(votes[near])
-    return votes / np.maximum(local, 1e-12)
-
-
-def _near_rows(measured, votes, penalty, row_y, tol: float, cfg: LocateConfig):
-    """The stems within the row tolerance the field's strong plants need (a whole
-    segment on the soil, density over validate.STRONG of the 90th percentile):
-    TOL_SIGMAS of their robust spread from the rows, between the configured
-    tolerance and ``tol``. Leaves across wide rows make maxima whose clusters
-    reach the soil a decimetre and more off the row. Returns the mask and the
-    tolerance."""
-    xy = np.array([[m.x_m, m.y_m] for m in measured])
-    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
-    res = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
-    strong = (penalty == 0) & (votes >= validate.STRONG * np.percentile(votes, 90))
-    for r in np.unique(row_of):  # each row its own line: the planter's pass
-        mine = row_of == r
-        fit = mine & strong
-        if fit.sum() >= 3 and np.ptp(xy[fit, 0]) > 0:
-            b, a = np.polyfit(xy[fit, 0], xy[fit, 1], 1)
-            res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
-    if strong.sum() >= MIN_STRONG:
-        spread = 1.4826 * float(np.median(res[strong]))
-        tol = float(np.clip(TOL_SIGMAS * spread, cfg.row_tolerance_m, tol))
-    return res <= tol, tol
 
 
 def _canopy_maxima(p, row_y, tol, half, sl):

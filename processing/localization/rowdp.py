@@ -42,6 +42,10 @@ BREAK_MISSES = 3
 # as likely a leaf as a plant: half of a plant's stalk and whorl seen from one side
 # gives half its votes, and a leaf's overlap rarely more than a fifth
 EVEN_ODDS = 0.25
+# a candidate's evidence is weighed against its row's within this many seed
+# spacings on either side (local_evidence): five seed slots, the stretch a
+# planter's pass sows alike
+LOCAL_SLOTS = 2.5
 # log-odds per log of the vote ratio: plants' votes spread over about a factor of
 # two (lognormal sigma ~0.7 in log), leaf maxima sit about four times lower, so the
 # log-likelihood ratio of two such lognormals rises by log(4)/0.7**2 ~ 2.8 per
@@ -216,3 +220,21 @@ def keep_on_rows(
     out = ok.copy()
     out[idx[~keep]] = False
     return out, int((~keep).sum())
+
+
+def local_evidence(xy, votes, ok, row_y, spacing: float) -> np.ndarray:
+    """Each candidate's density against its row's candidates within
+    LOCAL_SLOTS seed spacings of it: a plant's density grows with its size,
+    and a stretch of a row that came up late holds small plants, whose place a
+    field-wide typical would read as a leaf's."""
+    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    field = float(np.median(votes[ok]))
+    local = np.full(len(votes), field)
+    for i in np.flatnonzero(ok):
+        near = (
+            ok
+            & (row_of == row_of[i])
+            & (np.abs(xy[:, 0] - xy[i, 0]) <= LOCAL_SLOTS * spacing)
+        )
+        local[i] = np.median(votes[near])
+    return votes / np.maximum(local, 1e-12)

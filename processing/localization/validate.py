@@ -13,6 +13,10 @@ import numpy as np
 from processing.localization.stems import Stem
 
 STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
+# the row tolerance from the strong plants' distances from their rows' lines: four
+# robust standard deviations (a plant's lateral seeding error is normal)
+TOL_SIGMAS = 4.0
+MIN_STRONG = 8  # fewer strong plants than this read no spread
 WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no plant
 
 
@@ -119,3 +123,26 @@ def merge_close(
                 continue
         kept.append(i)
     return ok, twin
+
+
+def near_row_lines(measured, votes, penalty, row_y, tol: float, cfg):
+    """The stems within the row tolerance the field's strong plants need (a whole
+    segment on the soil, density over STRONG of the 90th percentile):
+    TOL_SIGMAS of their robust spread from the rows, between the configured
+    tolerance and ``tol``. Leaves across wide rows make maxima whose clusters
+    reach the soil a decimetre and more off the row. Returns the mask and the
+    tolerance."""
+    xy = np.array([[m.x_m, m.y_m] for m in measured])
+    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    res = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
+    strong = (penalty == 0) & (votes >= STRONG * np.percentile(votes, 90))
+    for r in np.unique(row_of):  # each row its own line: the planter's pass
+        mine = row_of == r
+        fit = mine & strong
+        if fit.sum() >= 3 and np.ptp(xy[fit, 0]) > 0:
+            b, a = np.polyfit(xy[fit, 0], xy[fit, 1], 1)
+            res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
+    if strong.sum() >= MIN_STRONG:
+        spread = 1.4826 * float(np.median(res[strong]))
+        tol = float(np.clip(TOL_SIGMAS * spread, cfg.row_tolerance_m, tol))
+    return res <= tol, tol
