@@ -228,13 +228,13 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         votes = np.array(votes)
         ok = np.ones(len(measured), bool)
         dropped, stem_tol = {"off_row": 0, "row_prior": 0}, tol
+        xy = np.array([[m.x_m, m.y_m] for m in measured])
         if not unresolved and cfg.adaptive_row_tolerance:
             ok, stem_tol = validate.near_row_lines(
-                measured, votes, np.array(penalty), row_y, tol, cfg
+                xy, votes, np.array(penalty), row_y, tol, cfg
             )
             dropped["off_row"] = int((~ok).sum())
         if not unresolved and cfg.row_prior and ok.any():
-            xy = np.array([[m.x_m, m.y_m] for m in measured])
             ev = rowdp.local_evidence(xy, votes, ok, row_y, cfg.seed_spacing_m)
             ok, dropped["row_prior"] = rowdp.keep_on_rows(
                 xy, ev, ok, row_y, cfg.seed_spacing_m, np.array(penalty)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from processing.localization import rowdp
 from processing.localization.config import LocateConfig
 from processing.localization.field_frame import Soil, units_note
 from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
@@ -34,9 +35,7 @@ def plant_records(measured, votes, ok, doubles, sl: Soil, frame: Frame, row_y, c
     base_in = frame.to_input(
         np.column_stack([aligned, sl.ground_z(aligned[:, 0], aligned[:, 1])])
     )
-    row_of = np.array(
-        [int(np.argmin(np.abs(row_y - y))) for y in aligned[:, 1]], dtype=int
-    )
+    row_of = rowdp.nearest_row(aligned[:, 1], row_y)
     order = np.lexsort((aligned[:, 0], row_of))
     med = float(np.median(votes))
     plants = tuple(

@@ -197,6 +197,14 @@ def choose_plants(
     return keep
 
 
+def nearest_row(y, row_y) -> np.ndarray:
+    """The index of the row line (``row_y``, across the rows) nearest each ``y``."""
+    y, row_y = np.asarray(y, float), np.asarray(row_y, float)
+    if not len(y):
+        return np.zeros(0, dtype=int)
+    return np.argmin(np.abs(y[:, None] - row_y[None, :]), axis=1)
+
+
 def keep_on_rows(
     xy: np.ndarray,
     votes: np.ndarray,
@@ -212,7 +220,7 @@ def keep_on_rows(
     idx = np.flatnonzero(ok)
     if not len(idx):
         return ok.copy(), 0
-    row_of = np.argmin(np.abs(xy[idx, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    row_of = nearest_row(xy[idx, 1], row_y)
     pen = None if penalty is None else np.asarray(penalty, float)[idx]
     keep = choose_plants(
         xy[idx, 0], row_of, np.asarray(votes)[idx], spacing, penalty=pen
@@ -227,7 +235,7 @@ def local_evidence(xy, votes, ok, row_y, spacing: float) -> np.ndarray:
     LOCAL_SLOTS seed spacings of it: a plant's density grows with its size,
     and a stretch of a row that came up late holds small plants, whose place a
     field-wide typical would read as a leaf's."""
-    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    row_of = nearest_row(xy[:, 1], row_y)
     field = float(np.median(votes[ok]))
     local = np.full(len(votes), field)
     for i in np.flatnonzero(ok):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from processing.localization.rowdp import nearest_row
 from processing.localization.stems import Stem
 
 STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
@@ -125,15 +126,20 @@ def merge_close(
     return ok, twin
 
 
-def near_row_lines(measured, votes, penalty, row_y, tol: float, cfg):
+def row_tolerance(res: np.ndarray, lo: float, hi: float) -> float:
+    """TOL_SIGMAS robust deviations of the strong plants' distances ``res`` from
+    their rows, between ``lo`` and ``hi``."""
+    return float(np.clip(TOL_SIGMAS * 1.4826 * np.median(res), lo, hi))
+
+
+def near_row_lines(xy, votes, penalty, row_y, tol: float, cfg):
     """The stems within the row tolerance the field's strong plants need (a whole
     segment on the soil, density over STRONG of the 90th percentile):
     TOL_SIGMAS of their robust spread from the rows, between the configured
     tolerance and ``tol``. Leaves across wide rows make maxima whose clusters
     reach the soil a decimetre and more off the row. Returns the mask and the
     tolerance."""
-    xy = np.array([[m.x_m, m.y_m] for m in measured])
-    row_of = np.argmin(np.abs(xy[:, 1:2] - np.asarray(row_y)[None, :]), axis=1)
+    row_of = nearest_row(xy[:, 1], row_y)
     res = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
     strong = (penalty == 0) & (votes >= STRONG * np.percentile(votes, 90))
     for r in np.unique(row_of):  # each row its own line: the planter's pass
@@ -143,6 +149,5 @@ def near_row_lines(measured, votes, penalty, row_y, tol: float, cfg):
             b, a = np.polyfit(xy[fit, 0], xy[fit, 1], 1)
             res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
     if strong.sum() >= MIN_STRONG:
-        spread = 1.4826 * float(np.median(res[strong]))
-        tol = float(np.clip(TOL_SIGMAS * spread, cfg.row_tolerance_m, tol))
+        tol = row_tolerance(res[strong], cfg.row_tolerance_m, tol)
     return res <= tol, tol

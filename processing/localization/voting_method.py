@@ -120,7 +120,7 @@ def _extract(cands, row_y: np.ndarray, cfg: LocateConfig):
         p90 = np.percentile([k.votes for k in kept], 90)
         strong = [c for c in kept if c.votes >= validate.STRONG * p90]
         res = np.array([np.min(np.abs(row_y - c.y_m)) for c in strong])
-        tol = float(np.clip(4 * 1.4826 * np.median(res), tol, 0.2 * cfg.row_spacing_m))
+        tol = validate.row_tolerance(res, tol, 0.2 * cfg.row_spacing_m)
         kept, supp = voting.extract(cands, row_y, tol, half)
     if not kept:
         raise LocateError(ff.NONE_ON_ROWS)
