@@ -24,6 +24,13 @@ STAND_HIGH, STAND_LOW = 1.2, 0.5
 # fifth of the row spacing it stands in the inter-row, where leaves are, not stems
 OFF_ROW = 0.2
 OFF_ROW_SHARE_WARN = 0.1
+# A precision planter drops its seeds within 2-3 cm of the row's line (a lateral SD
+# of 1-2.5 cm), and a stem's base is fitted to a centimetre: one plant in twenty at
+# most stands over SCATTER_M from its own row's line. A fifth of them, four times
+# that, stand where a planter puts no seeds: leaves (or leaning tops) taken for
+# stems. Each row's own line, not the rows' common one: rows are not all parallel
+SCATTER_M = 0.05
+SCATTER_SHARE_WARN = 0.2
 
 
 def row_angle_warning(
@@ -68,11 +75,13 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
     stand = len(pm.plants) * seed_spacing_m / length if length > 0 else 0.0
     lateral = np.abs(al[:, 1] - np.array([offsets.get(r, np.nan) for r in row]))
     off = float(np.mean(lateral > OFF_ROW * row_spacing_m))
+    scatter = _from_own_line(al, row)
     out.update(
         close_neighbour_share=round(close, 4),
         stand_per_seed=round(stand, 4),
         off_row_share=round(off, 4),
         lateral_median_cm=round(100 * float(np.nanmedian(lateral)), 2),
+        scattered_share=round(float(np.mean(scatter > SCATTER_M)), 4),
     )
     w = out["warnings"]
     if close > CLOSE_SHARE_WARN:
@@ -96,6 +105,27 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
             f"{100 * OFF_ROW * row_spacing_m:.0f} cm from their row line: leaves "
             "may have been taken for plants"
         )
+    if out["scattered_share"] > SCATTER_SHARE_WARN:
+        w.append(
+            f"{100 * out['scattered_share']:.0f} % of the plants stand more than "
+            f"{100 * SCATTER_M:.0f} cm from their own row's line, where a planter "
+            "drops its seeds within 2-3 cm: some may be leaves or leaning tops "
+            "taken for stems"
+        )
+    return out
+
+
+def _from_own_line(al: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Each plant's distance across its row from a line fitted through the row's
+    plants (aligned metres); 0 for a row of fewer than three, which fix no line."""
+    out = np.zeros(len(al))
+    for r in np.unique(row):
+        m = row == r
+        if m.sum() < 3:
+            continue
+        a = np.column_stack([al[m, 0], np.ones(int(m.sum()))])
+        coef, *_ = np.linalg.lstsq(a, al[m, 1], rcond=None)
+        out[m] = np.abs(al[m, 1] - a @ coef)
     return out
 
 

@@ -36,7 +36,6 @@ from processing.localization import height_profile, row_search, rowdp, stems, va
 from processing.localization import map_output as mo
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
-from processing.localization.voting_method import RULE_LOG_ODDS
 from processing.plants import PlantMap
 
 CELL_M = 0.005
@@ -210,7 +209,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
             args = (al_soil, al[:, 2], tree_all, x, y, 0.8 * half, sl.band_m, rng, eps)
             seg, pen = _segment(*args), 0.0
             if seg is None and cfg.row_prior:  # a stalk in pieces, weighed by it
-                seg, pen = _segment(*args, AXIS_M), RULE_LOG_ODDS
+                seg, pen = _segment(*args, AXIS_M), rowdp.RULE_LOG_ODDS
             if seg is None:
                 rejected += 1
                 continue

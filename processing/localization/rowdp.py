@@ -38,6 +38,12 @@ PRIOR_SLOTS = 10
 # camera) costs no more than three misses in a row: beyond that a longer gap is no
 # less likely, and the plants on either side still stand
 BREAK_MISSES = 3
+# Evidence against a candidate that is not its votes (a rule of the stalk's it
+# fails: few stem points at the soil, a stalk seen in pieces, a leaf's peak beside
+# a stronger plant) weighs as the log-odds of a rule right nineteen times in
+# twenty, once however many fail: they read one thing, how little of a plant the
+# cloud shows there, so a plant whose stalk the cloud lost fails them together
+RULE_LOG_ODDS = float(np.log(19.0))
 # A candidate with a quarter of the votes of the row's typical plant is, a priori,
 # as likely a leaf as a plant: half of a plant's stalk and whorl seen from one side
 # gives half its votes, and a leaf's overlap rarely more than a fifth

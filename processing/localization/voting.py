@@ -149,3 +149,93 @@ def extract(
         kx = np.append(kx, c.x_m)
         ky = np.append(ky, c.y_m)
     return kept, suppressed
+
+
+# A stalk's base lies within this of its row's line (a planter's lateral scatter,
+# 1-2.5 cm, and a lean over the votes' low window), and the votes between plants
+# on the line itself are what a leaf or the soil's clutter gives
+STALK_BAND_M = 0.05
+LINE_BAND_M = 0.01
+# The votes' window is at most this tall (the stalks' zone of maize a metre tall
+# and more); only a canopy over twice that loses its stalks under the leaves above
+# them, and only its window moves up
+MAX_WINDOW_M = 0.45
+# A window over the soil's loses what the cloud shows of the stalks below it (and
+# of the plants shorter than it) and sees a leaning stalk off its base: it is
+# taken only where its stalks stand out half again as clearly as at the soil
+RAISE_CONTRAST = 1.5
+# the windows are read on at most this many points: a window's votes are a
+# comparison between heights, which a sample of a dense cloud keeps
+WINDOW_POINTS = 600_000
+
+
+def stalk_window(
+    xyz: np.ndarray,
+    row_y_m: np.ndarray,
+    cell_m: float,
+    stalk_diameter_m: float,
+    z_cap_m: float,
+    seed_spacing_m: float,
+    canopy_m: float,
+) -> float:
+    """The height (over the soil) from which the votes are cast: where the field's
+    stalks stand out most clearly from what lies between them on the rows.
+
+    An SfM cloud of tall maize loses its stalks low down, under the canopy that
+    shades them (and a ToF camera sees none under a leaf): cylinders voted there
+    hold leaves' points, not stalks'. Windows of the votes' height, starting at
+    the soil and moved up half a window at a time while their middle stays in the
+    lower half of the canopy (higher up, leaves fill the row and a leaning stalk
+    stands off its base), are each judged by the median of their strongest peaks
+    on the rows (as many as 0.9 of the seeds the rows hold: a tenth of seeds give
+    no plant) against the median vote on the rows' lines; the clearest is taken
+    where it is RAISE_CONTRAST times as clear as the soil's. Only a canopy over
+    twice the tallest window is searched. 0.0 for most fields: their stalks show
+    most clearly at the soil."""
+    if z_cap_m < MAX_WINDOW_M or 2 * z_cap_m > canopy_m or len(xyz) == 0:
+        return 0.0  # a shorter canopy's one window spans its lower half already
+    starts = np.arange(0.0, 0.5 * canopy_m - 0.5 * z_cap_m + 1e-9, 0.5 * z_cap_m)
+    sub = xyz[:: max(1, len(xyz) // WINDOW_POINTS)]
+    cell = max(cell_m, stalk_diameter_m / 3)  # a comparison: a stalk three cells wide
+    length = float(np.ptp(sub[:, 0]))
+    n_plants = max(3, int(0.9 * len(row_y_m) * length / seed_spacing_m))
+    best, best_contrast, at_soil = 0.0, -np.inf, 0.0
+    for z0 in starts:
+        w = sub[(sub[:, 2] >= z0) & (sub[:, 2] < z0 + z_cap_m)]
+        if len(w) < 100:
+            break
+        w = w - np.array([0.0, 0.0, z0], dtype=w.dtype)
+        g = cast_votes(w, cell, stalk_diameter_m, z_cap_m, True)
+        c = _stalk_contrast(g, row_y_m, seed_spacing_m, n_plants)
+        if z0 == 0.0:
+            at_soil = c
+        if c > best_contrast:
+            best, best_contrast = float(z0), c
+    return best if best_contrast >= RAISE_CONTRAST * at_soil else 0.0
+
+
+def _stalk_contrast(
+    g: VoteGrid, row_y_m: np.ndarray, seed_spacing_m: float, n_plants: int
+) -> float:
+    """The median of the ``n_plants`` strongest peaks within STALK_BAND_M of the
+    rows (at most one per half seed spacing along a row) over the median nonzero
+    vote within LINE_BAND_M of the rows' lines."""
+    ys = g.y0 + (np.arange(g.votes.shape[0]) + 0.5) * g.cell_m
+    dist = np.min(np.abs(ys[:, None] - np.asarray(row_y_m)[None, :]), axis=1)
+    line = g.votes[dist < LINE_BAND_M]
+    line = line[line > 0]
+    if len(line) == 0:
+        return 0.0
+    size = max(3, int(round(0.5 * seed_spacing_m / g.cell_m)))
+    peaks = []
+    for r in np.asarray(row_y_m):
+        band = np.abs(ys - r) < STALK_BAND_M
+        if not band.any():
+            continue
+        profile = g.votes[band].max(axis=0)
+        top = (profile == ndimage.maximum_filter1d(profile, size)) & (profile > 0)
+        peaks.append(profile[top])
+    if not peaks:
+        return 0.0
+    v = np.sort(np.concatenate(peaks))[::-1][:n_plants]
+    return float(np.median(v) / np.median(line))

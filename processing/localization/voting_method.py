@@ -7,6 +7,8 @@ extraction with the row check and suppression -> stem base and height per plant.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from processing.cloud import PointCloud
@@ -25,12 +27,8 @@ from processing.plants import PlantMap
 # Rules that weigh against a candidate in the row prior instead of rejecting it:
 # a leaf's peak beside a stronger plant, a base without stem points (and, where
 # no leaf reaches the next seed's place, a stalk seen in pieces). Failing them
-# counts as the log-odds of a rule right nineteen times in twenty, once however
-# many fail: they read one thing, how little of a plant the cloud shows there
-# (few votes beside a neighbour's, few stalk points at the soil, a stalk in
-# pieces), so a plant whose stalk the cloud lost fails them together
+# counts once, as rowdp.RULE_LOG_ODDS
 SOFT_RULES = ("leaf_of_neighbour", "no_stem")
-RULE_LOG_ODDS = float(np.log(19.0))
 # A leaf reaches out from its stalk about half its plant's height at most (maize
 # leaves run 0.4-0.8 of the plant's height, rising as they go): where the canopy
 # stands under 1 / LEAF_REACH seed spacings no leaf reaches the next seed's place,
@@ -60,17 +58,36 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     with timer.stage("soil"):
         sl = ff.separate_soil(al, cfg, rng, row_y)
     with timer.stage("votes"):
-        z_cap = float(np.clip(0.5 * sl.canopy_m, min(sl.canopy_m, 0.1), 0.45))
+        z_cap = float(
+            np.clip(0.5 * sl.canopy_m, min(sl.canopy_m, 0.1), voting.MAX_WINDOW_M)
+        )
+        z0 = 0.0
+        if cfg.occupancy_votes:  # where the stalks show (voting.stalk_window)
+            z0 = voting.stalk_window(
+                sl.plants_xyz,
+                row_y,
+                cfg.cell_m,
+                cfg.stalk_diameter_m,
+                z_cap,
+                cfg.seed_spacing_m,
+                sl.canopy_m,
+            )
+        seen = _raised(sl, z0)
         grid = voting.cast_votes(
-            sl.plants_xyz, cfg.cell_m, cfg.stalk_diameter_m, z_cap, cfg.occupancy_votes
+            seen.plants_xyz,
+            cfg.cell_m,
+            cfg.stalk_diameter_m,
+            z_cap,
+            cfg.occupancy_votes,
         )
         cands = voting.candidates(grid, cfg.stalk_diameter_m)
     with timer.stage("extract"):
         kept, supp, tol = _extract(cands, row_y, cfg)
     with timer.stage("stems"):
         measured, votes, ok, reasons, doubles = _measure(
-            kept, supp, sl, z_cap, row_y, cfg
+            kept, supp, seen, z_cap, row_y, cfg
         )
+        measured = [_lowered(m, z0) for m in measured]
     with timer.stage("output"):
         plants, row_list = mo.plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
@@ -99,6 +116,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "hough_slices_agreeing": rs.slices_agreeing,
         "row_tolerance_m": round(tol, 4),
         "vote_height_cap_m": round(z_cap, 4),
+        "votes_from_m": round(z0, 4),
         "canopy_height_p95_m": round(sl.canopy_m, 4),
         "candidates": len(cands),
         "rejected": reasons,
@@ -107,6 +125,28 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     }
     return mo.plant_map(
         plants, row_list, frame, rot, rs, upm, cfg, stats, canopy, extent
+    )
+
+
+def _raised(sl: ff.Soil, z0: float) -> ff.Soil:
+    """The plant points from ``z0`` over the soil up, their heights from there: a
+    field whose stalks the cloud lost below ``z0`` is voted and measured from
+    where they show, as if its soil lay there."""
+    if z0 <= 0.0:
+        return sl
+    p = sl.plants_xyz
+    up = p[p[:, 2] >= z0] - np.array([0.0, 0.0, z0], dtype=p.dtype)
+    return replace(sl, plants_xyz=up, band_m=0.0, canopy_m=sl.canopy_m - z0)
+
+
+def _lowered(m: stems.Stem, z0: float) -> stems.Stem:
+    """A stem measured from ``z0`` up, put back on the soil: its base followed down
+    its fitted axis (the lean), its height from the soil."""
+    if z0 <= 0.0:
+        return m
+    bx, by = m.lean_xy
+    return replace(
+        m, x_m=m.x_m - bx * z0, y_m=m.y_m - by * z0, height_m=m.height_m + z0
     )
 
 
@@ -188,7 +228,7 @@ def _measure(
             ok,
             row_y,
             cfg.seed_spacing_m,
-            RULE_LOG_ODDS * np.minimum(np.asarray(failed), 1.0),
+            rowdp.RULE_LOG_ODDS * np.minimum(np.asarray(failed), 1.0),
         )
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles

@@ -67,6 +67,27 @@ def test_warns_on_an_off_row_map(good_map):
     assert c["off_row_share"] > 0.3
 
 
+def test_warns_on_plants_scattered_about_their_row(good_map):
+    """A third of the plants 9 cm across their row (leaves taken for stems, within
+    the row tolerance and far from the inter-row), and quiet where every plant
+    stands 2 cm off its line, as a planter's scatter leaves them."""
+    pm, s = good_map
+    al = pm.frame.to_aligned(np.array([[p.x, p.y, p.z] for p in pm.plants]))
+    leafy = al.copy()
+    leafy[::3, 1] += np.where(np.arange(len(al))[::3] % 2, 0.09, -0.09)
+    c = check(replace(pm, plants=tuple(_moved(pm, leafy)[: len(al)])), *_planter(s))
+    assert any("from their own row's line" in w for w in c["warnings"]), c
+    assert c["scattered_share"] > 0.3 and c["off_row_share"] == 0.0
+    sown = al.copy()
+    sown[:, 1] += np.where(np.arange(len(al)) % 2, 0.02, -0.02)
+    c = check(replace(pm, plants=tuple(_moved(pm, sown)[: len(al)])), *_planter(s))
+    assert c["warnings"] == [] and c["scattered_share"] < 0.05, c
+
+
+def _planter(s):
+    return s.seed_spacing_m, s.row_spacing_m
+
+
 def test_rows_that_run_another_way_than_planted_are_warned_of():
     from processing.selfcheck import row_angle_warning
 
