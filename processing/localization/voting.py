@@ -164,6 +164,10 @@ MAX_WINDOW_M = 0.45
 # of the plants shorter than it) and sees a leaning stalk off its base: it is
 # taken only where its stalks stand out half again as clearly as at the soil
 RAISE_CONTRAST = 1.5
+# Where the soil's window already shows its peaks three times over the votes
+# between them on the rows' lines, the stalks are seen at the soil, and measured
+# there better than followed down a lean: the window stays
+SEEN_AT_SOIL = 3.0
 # the windows are read on at most this many points: a window's votes are a
 # comparison between heights, which a sample of a dense cloud keeps
 WINDOW_POINTS = 600_000
@@ -189,8 +193,9 @@ def stalk_window(
     stands off its base), are each judged by the median of their strongest peaks
     on the rows (as many as 0.9 of the seeds the rows hold: a tenth of seeds give
     no plant) against the median vote on the rows' lines; the clearest is taken
-    where it is RAISE_CONTRAST times as clear as the soil's. Only a canopy over
-    twice the tallest window is searched. 0.0 for most fields: their stalks show
+    where it is RAISE_CONTRAST times as clear as the soil's, and only where the
+    soil's window does not show its stalks clearly (SEEN_AT_SOIL). Only a canopy
+    over twice the tallest window is searched. 0.0 for most fields: their stalks show
     most clearly at the soil."""
     if z_cap_m < MAX_WINDOW_M or 2 * z_cap_m > canopy_m or len(xyz) == 0:
         return 0.0  # a shorter canopy's one window spans its lower half already
@@ -209,6 +214,8 @@ def stalk_window(
         c = _stalk_contrast(g, row_y_m, seed_spacing_m, n_plants)
         if z0 == 0.0:
             at_soil = c
+            if c >= SEEN_AT_SOIL:
+                return 0.0
         if c > best_contrast:
             best, best_contrast = float(z0), c
     return best if best_contrast >= RAISE_CONTRAST * at_soil else 0.0

@@ -16,9 +16,10 @@ ROWS = np.array([0.0, 0.75, 1.5])
 
 
 def _plants(hidden_below_m: float, seed: int = 3) -> np.ndarray:
-    """Maize 1.6 m tall every 0.2 m on three rows: a 2 cm stalk seen from
-    ``hidden_below_m`` up, leaves from 0.3 m up reaching 0.4 m out, and low clutter
-    (lower leaves, weeds) strewn over the rows' strip below 0.5 m."""
+    """Maize 1.6 m tall every 0.2 m on three rows: a 2 cm stalk and leaves
+    reaching 0.4 m out, both seen from ``hidden_below_m`` up (leaves from 0.3 m at
+    the lowest), and low clutter (lower leaves, weeds) strewn over the rows' strip
+    below 0.5 m."""
     rng = np.random.default_rng(seed)
     parts = []
     for y in ROWS:
@@ -27,9 +28,9 @@ def _plants(hidden_below_m: float, seed: int = 3) -> np.ndarray:
             a = rng.uniform(0, 2 * np.pi, len(z))
             parts.append(np.c_[x + 0.01 * np.cos(a), y + 0.01 * np.sin(a), z])
             r, a = rng.uniform(0.02, 0.4, 600), rng.uniform(0, 2 * np.pi, 600)
-            z = rng.uniform(0.3, 1.6, 600)
+            z = rng.uniform(max(0.3, hidden_below_m), 1.6, 600)
             parts.append(np.c_[x + r * np.cos(a), y + r * np.sin(a), z])
-    n = 30_000
+    n = 60_000
     parts.append(
         np.c_[rng.uniform(0, 4, n), rng.uniform(-0.3, 1.8, n), rng.uniform(0, 0.5, n)]
     )
