@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from processing.localization import rowdp
 from processing.plants import PlantMap
 
 # Neighbours in a row closer than this share of the seed spacing are doubles or
@@ -75,7 +76,9 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
     stand = len(pm.plants) * seed_spacing_m / length if length > 0 else 0.0
     lateral = np.abs(al[:, 1] - np.array([offsets.get(r, np.nan) for r in row]))
     off = float(np.mean(lateral > OFF_ROW * row_spacing_m))
-    scatter = _from_own_line(al, row)
+    scatter = rowdp.from_own_lines(
+        al[:, :2], row, np.ones(len(al), bool), np.zeros(len(al))
+    )
     out.update(
         close_neighbour_share=round(close, 4),
         stand_per_seed=round(stand, 4),
@@ -112,20 +115,6 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
             "drops its seeds within 2-3 cm: some may be leaves or leaning tops "
             "taken for stems"
         )
-    return out
-
-
-def _from_own_line(al: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """Each plant's distance across its row from a line fitted through the row's
-    plants (aligned metres); 0 for a row of fewer than three, which fix no line."""
-    out = np.zeros(len(al))
-    for r in np.unique(row):
-        m = row == r
-        if m.sum() < 3:
-            continue
-        a = np.column_stack([al[m, 0], np.ones(int(m.sum()))])
-        coef, *_ = np.linalg.lstsq(a, al[m, 1], rcond=None)
-        out[m] = np.abs(al[m, 1] - a @ coef)
     return out
 
 

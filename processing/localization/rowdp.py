@@ -211,6 +211,22 @@ def nearest_row(y, row_y) -> np.ndarray:
     return np.argmin(np.abs(y[:, None] - row_y[None, :]), axis=1)
 
 
+def from_own_lines(
+    xy: np.ndarray, row_of: np.ndarray, fit: np.ndarray, res: np.ndarray
+) -> np.ndarray:
+    """Each point's distance across its row from a line fitted through the row's
+    ``fit`` points (a planter's pass sows along its own line; rows are not all
+    parallel); ``res`` where a row has fewer than three of them, which fix no line."""
+    res = np.array(res, float)
+    for r in np.unique(row_of):
+        mine = row_of == r
+        on = mine & fit
+        if on.sum() >= 3 and np.ptp(xy[on, 0]) > 0:
+            b, a = np.polyfit(xy[on, 0], xy[on, 1], 1)
+            res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
+    return res
+
+
 def keep_on_rows(
     xy: np.ndarray,
     votes: np.ndarray,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from processing.localization.rowdp import nearest_row
+from processing.localization.rowdp import from_own_lines, nearest_row
 from processing.localization.stems import Stem
 
 STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
@@ -140,14 +140,10 @@ def near_row_lines(xy, votes, penalty, row_y, tol: float, cfg):
     reach the soil a decimetre and more off the row. Returns the mask and the
     tolerance."""
     row_of = nearest_row(xy[:, 1], row_y)
-    res = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
     strong = (penalty == 0) & (votes >= STRONG * np.percentile(votes, 90))
-    for r in np.unique(row_of):  # each row its own line: the planter's pass
-        mine = row_of == r
-        fit = mine & strong
-        if fit.sum() >= 3 and np.ptp(xy[fit, 0]) > 0:
-            b, a = np.polyfit(xy[fit, 0], xy[fit, 1], 1)
-            res[mine] = np.abs(xy[mine, 1] - (a + b * xy[mine, 0]))
+    res = from_own_lines(
+        xy, row_of, strong, np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
+    )
     if strong.sum() >= MIN_STRONG:
         tol = row_tolerance(res[strong], cfg.row_tolerance_m, tol)
     return res <= tol, tol
