@@ -64,15 +64,47 @@ def _rows_not_seeds(rs, uv: np.ndarray, s_range, cfg: LocateConfig):
     return rs
 
 
-def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range):
+def _clearer(rs, uv: np.ndarray, part: np.ndarray, s_range, seen: list):
     """``rs``, or the rows of the points in ``part`` where their comb is clearer;
     looked for only while ``rs`` is unclear (under CLEAR_COMB) and ``part`` holds
-    over 1000 points."""
+    over 1000 points. The comb read is added to ``seen``."""
     if part.sum() <= 1000 or (rs is not None and rs.hough_contrast >= CLEAR_COMB):
         return rs
     other = rows.find_rows(uv[part], s_range, uv_count=uv)
+    seen.append(other)
     if other is not None and (rs is None or other.hough_contrast > rs.hough_contrast):
         return other
+    return rs
+
+
+def _stalks_comb(uv: np.ndarray, hk: np.ndarray, s_range, seen: list):
+    """The rows of the crop's stalks alone, or None. Under a closed canopy the
+    leaves fill the rows' gaps at every height and comb faintly, but the stalks
+    stand on the rows only. Their comb must be clear by itself, hold rows enough
+    to be no outline, and be one of the faint combs already ``seen`` (the crop,
+    a part or a slice of it at the same angle and spacing): where the stalks
+    are too few to comb the rows, their comb is chance, and no reading of the
+    crop's own points bears it out."""
+    stalks = rows.stalk_points(np.column_stack([uv, hk]))
+    if stalks.sum() < 300:
+        return None
+    rs = rows.find_rows(uv[stalks], s_range)
+    if rs is None or rs.hough_contrast < MIN_COMB or len(rs.offsets) < rows.AGREE_ROWS:
+        return None
+    if not any(
+        r is not None
+        and len(r.offsets) >= rows.AGREE_ROWS
+        and rows.same_rows(r, rs.angle_rad, rs.spacing)
+        for r in seen
+    ):
+        return None
+    log.info(
+        "rows: the stalks (%d points standing upright in lines) comb at %.4g, "
+        "%.2f clear, as the crop's faint comb does",
+        stalks.sum(),
+        rs.spacing,
+        rs.hough_contrast,
+    )
     return rs
 
 
@@ -95,7 +127,8 @@ def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
     # rows may show best low down, where stalks stand apart and a closed canopy
     # does not fill the space between rows: try both, keep the clearer comb
     rs = rows.find_rows(uv, s_range)
-    rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range)
+    seen = [rs]
+    rs = _clearer(rs, uv, hk < np.percentile(hk, 50), s_range, seen)
     # and the plants' tops, where the plants are short enough for their tops to
     # stand on the rows (a lean of LEAN_DEG at canopy height within a seventh
     # of the spacing) and the leaves between rows do not: a video's cloud from
@@ -108,9 +141,13 @@ def _comb(uv: np.ndarray, hk: np.ndarray, s_range, cfg: LocateConfig):
     spacing = (s_range[0] + s_range[1]) / 2
     short = cfg.units != "auto" and canopy * np.tan(np.radians(LEAN_DEG)) <= spacing / 7
     if short or _no_rows(rs):
-        rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range)
+        rs = _clearer(rs, uv, hk >= np.percentile(hk, TOPS_PCT), s_range, seen)
     if _no_rows(rs):
-        rs = rows.agreeing_slices(uv, hk, s_range) or rs
+        slices = rows.slice_combs(uv, hk, s_range)
+        rs = rows.agreeing_slices(uv, hk, s_range, slices) or rs
+        seen += [c for c, _ in slices]
+    if _no_rows(rs):
+        rs = _stalks_comb(uv, hk, s_range, seen) or rs
     if not _no_rows(rs):
         rs = _rows_not_seeds(rs, uv, s_range, cfg)
     return rs

@@ -257,15 +257,9 @@ def find_rows(
     )
 
 
-def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
-    """The rows that most of the crop's height slices comb alike, or None.
-
-    A tall canopy whose leaves cross the rows combs faintly at every height, each
-    slice too faint to count alone. But the rows are the same at every height, and what
-    else combs a slice (a clump, the plot's outline at a few lines, leaves that
-    arch one way) is not: where MIN_AGREEING of N_SLICES slices comb at one
-    angle and spacing, with rows enough to be no outline, the rows are read on
-    the agreeing slices together."""
+def slice_combs(uv: np.ndarray, hk: np.ndarray, s_range) -> list:
+    """The combs of the crop's N_SLICES height slices that hold AGREE_ROWS rows
+    or more, each with its slice's mask."""
     edges = np.percentile(hk, np.linspace(0, 100, N_SLICES + 1))
     combs = []
     for lo, hi in zip(edges[:-1], edges[1:]):
@@ -275,6 +269,21 @@ def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
         rs = find_rows(uv[part], s_range, uv_count=uv)
         if rs is not None and len(rs.offsets) >= AGREE_ROWS:
             combs.append((rs, part))
+    return combs
+
+
+def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range, combs=None):
+    """The rows that most of the crop's height slices comb alike, or None.
+
+    A tall canopy whose leaves cross the rows combs faintly at every height, each
+    slice too faint to count alone. But the rows are the same at every height, and what
+    else combs a slice (a clump, the plot's outline at a few lines, leaves that
+    arch one way) is not: where MIN_AGREEING of N_SLICES slices comb at one
+    angle and spacing, with rows enough to be no outline, the rows are read on
+    the agreeing slices together. ``combs``: the slices' combs, where already
+    read (``slice_combs``)."""
+    if combs is None:
+        combs = slice_combs(uv, hk, s_range)
     best, ref = [], None
     for r0, _ in combs:
         group = [
@@ -297,6 +306,32 @@ def agreeing_slices(uv: np.ndarray, hk: np.ndarray, s_range):
         "rows: %d of %d height slices comb at %.4g", len(best), N_SLICES, rs.spacing
     )
     return dataclasses.replace(rs, slices_agreeing=len(best))
+
+
+# A stalk is a line of points standing upright; a leaf or the soil spreads them
+# in a plane. Read from each point's STALK_NEIGHBOURS nearest: few enough to stay
+# on a stalk's visible stretch (an SfM cloud shows stalks in patches a few cm
+# long), enough to fix a direction through the sensor's noise; a scale-free
+# count, since the cloud's units are not known yet
+STALK_NEIGHBOURS = 8
+STALK_LINEAR = 0.5  # the neighbours' second axis under half their first: a line
+# upright within 26 degrees (cos 0.9): a maize stalk leans 15 degrees at most
+# before it lodges, and a leaf's blade rises at that slope only near its base
+STALK_UPRIGHT = 0.9
+
+
+def stalk_points(uvh: np.ndarray) -> np.ndarray:
+    """Which of the crop points ``uvh`` (plane coordinates and height) lie on an
+    upright line of points: a stalk."""
+    from scipy.spatial import cKDTree
+
+    if len(uvh) <= STALK_NEIGHBOURS:
+        return np.zeros(len(uvh), dtype=bool)
+    _, idx = cKDTree(uvh).query(uvh, STALK_NEIGHBOURS)
+    nb = uvh[idx]
+    nb -= nb.mean(axis=1, keepdims=True)
+    w, v = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
+    return (w[:, 1] < STALK_LINEAR * w[:, 2]) & (np.abs(v[:, 2, 2]) > STALK_UPRIGHT)
 
 
 def _angle_diff(a: float, b: float) -> float:

@@ -1,0 +1,95 @@
+"""Rows read from the stalks alone, where a tall closed canopy combs too faintly:
+the points standing upright in lines, and the guard against a chance comb."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from processing.localization import row_search, rows
+from processing.localization.config import LocateConfig
+from tests.processing.test_localization_stages import (
+    _family_cloud,
+    _locate_with_planter,
+    _score,
+)
+
+SPACING = 0.6
+
+
+def _canopy(seed: int = 4, rows_at=None):
+    """Maize 1.8 m tall every 0.3 m on seven rows 0.6 m apart (or on ``rows_at``'s
+    positions, strewn): a 2 cm stalk seen in 15 cm patches on the side the
+    cameras saw (a quarter of its round), and a dozen leaves
+    each, 0.7 m long and arching every way, so that the leaves cover the
+    inter-rows at every height. Returns the crop's points and their stalk mask."""
+    rng = np.random.default_rng(seed)
+    if rows_at is None:
+        rows_at = [(x, y) for y in np.arange(7) * SPACING for x in np.arange(0, 5, 0.3)]
+    parts, stalk = [], []
+    for x, y in rows_at:
+        x += rng.normal(0, 0.02)
+        side = rng.uniform(0, 2 * np.pi)
+        for z0 in rng.uniform(0.05, 1.65, 4):  # patches of the stalk
+            z = z0 + rng.uniform(0, 0.15, 40)
+            a = side + rng.uniform(-np.pi / 4, np.pi / 4, len(z))
+            parts.append(np.c_[x + 0.01 * np.cos(a), y + 0.01 * np.sin(a), z])
+            stalk.append(np.ones(len(z), bool))
+        for _ in range(12):
+            az, z0 = rng.uniform(0, 2 * np.pi), rng.uniform(0.3, 1.7)
+            t = rng.uniform(0, 1, 150)
+            w = rng.uniform(-0.04, 0.04, 150)  # the blade's width
+            lx = x + t * 0.7 * np.cos(az) - w * np.sin(az)
+            ly = y + t * 0.7 * np.sin(az) + w * np.cos(az)
+            parts.append(np.c_[lx, ly, z0 + 0.35 * t - 0.5 * t**2])
+            stalk.append(np.zeros(len(t), bool))
+    return np.vstack(parts), np.concatenate(stalk)
+
+
+def test_a_stalks_points_stand_upright_in_lines_and_leaves_do_not():
+    crop, is_stalk = _canopy()
+    up = rows.stalk_points(crop)
+    assert up[is_stalk].mean() > 0.5
+    assert up[~is_stalk].mean() < 0.1
+    # scale-free: the same cloud in other units reads the same
+    assert np.array_equal(rows.stalk_points(crop * 37.0), up)
+
+
+def test_a_closed_canopy_combs_faintly_and_its_stalks_clearly():
+    crop, _ = _canopy()
+    uv, hk = crop[:, :2], crop[:, 2]
+    s_range = row_search.spacing_range(uv, LocateConfig())
+    seen = [rows.find_rows(uv, s_range)]
+    assert seen[0].hough_contrast < row_search.MIN_COMB  # the leaves' fill
+    rs = row_search._stalks_comb(uv, hk, s_range, seen)
+    assert rs is not None
+    assert abs(rs.spacing / SPACING - 1) < 0.03
+    assert len(rs.offsets) == 7
+    # what the crop's own points comb is what bears the stalks' comb out: with
+    # no faint comb of the crop at that angle and spacing, nothing is read
+    assert row_search._stalks_comb(uv, hk, s_range, []) is None
+
+
+def test_plants_strewn_at_random_give_no_stalk_rows():
+    rng = np.random.default_rng(6)
+    crop, _ = _canopy(rows_at=rng.uniform(0, 4.2, (119, 2)))
+    uv, hk = crop[:, :2], crop[:, 2]
+    s_range = row_search.spacing_range(uv, LocateConfig())
+    seen = [rows.find_rows(uv, s_range)] + [
+        c for c, _ in rows.slice_combs(uv, hk, s_range)
+    ]
+    assert row_search._stalks_comb(uv, hk, s_range, seen) is None
+
+
+def test_tall_maize_in_narrow_rows_whose_canopy_hides_them_is_mapped():
+    """Development SfM field 63 of the family: maize 1.3-1.9 m with leaves fanned
+    every way over 0.58 m rows, a 2 M-point cloud of unknown units with a tenth of
+    its stalks seen. Every comb of its crop (all of it, low, tops, slices) came
+    under 0.08 and the map was refused ("no crop rows found"); its stalks comb at
+    0.18, and the map finds 97.9 % at 85.9 % precision."""
+    spec, sc = _family_cloud(63, "sfm", 2_000_000)
+    assert spec.height_m[0] > 1.2 and spec.row_spacing_m < 0.6
+    pm = _locate_with_planter(sc, spec)
+    assert len(pm.rows) == spec.n_rows
+    assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
+    score = _score(pm, sc, spec)
+    assert score.found >= 0.95 and score.precision >= 0.8
