@@ -4,6 +4,7 @@ its seed lines by the planter, and the clearest comb over the plane."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -216,7 +217,42 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
         )
         if not _no_rows(recount) and len(recount.offsets) > len(rs.offsets):
             rs = recount
+    if np.isfinite(plane.soil_sigma):
+        rs = _outer_rows_on_crop(rs, uv_all[local])
     return rs, best
+
+
+def _outer_rows_on_crop(rs, crop_uv: np.ndarray):
+    """``rs`` less the outer rows that carry no crop over the soil's local
+    relief. A cut over one plane keeps the soil where the field curves up from
+    it, and at the plot's edges that soil lines up with the rows' comb one
+    spacing past the outer rows, as a row would. Only outer rows are dropped:
+    an inner row between rows of crop is a row whatever it holds."""
+    n = np.array([np.cos(rs.angle_rad), np.sin(rs.angle_rad)])
+    r = crop_uv @ n
+    counts = np.array(
+        [np.count_nonzero(np.abs(r - o) < rs.spacing / 4) for o in rs.offsets], float
+    )
+    if len(counts) < 3 or counts.max() <= 0:
+        return rs
+    typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
+    ok = np.flatnonzero(counts >= rows.ROW_SHARE * typical)
+    lo, hi = ok[0], ok[-1] + 1
+    if hi - lo == len(counts) or hi - lo < 2:
+        return rs
+    log.info(
+        "rows: %d outer row(s) hold no crop over the soil's local relief (soil "
+        "curving up at the plot's edge); %d rows",
+        len(counts) - (hi - lo),
+        hi - lo,
+    )
+    offsets = rs.offsets[lo:hi]
+    # the common step over the rows kept (the soil's lines stood off the comb)
+    k = np.round((offsets - offsets[0]) / rs.spacing)
+    spacing = float(np.polyfit(k, offsets, 1)[0])
+    return dataclasses.replace(
+        rs, spacing=spacing, offsets=offsets, row_weights=rs.row_weights[lo:hi]
+    )
 
 
 # a soil cell's level is its points' trimmed mean (ground.fit_soil_surface):

@@ -29,6 +29,9 @@ MIN_AGREEING = 3
 AGREE_DEG = 2.0  # rows are straight to a degree or two over a plot (a planter's pass)
 AGREE_SPACING = 0.04  # and evenly spaced within a few percent (the planter's bar)
 AGREE_ROWS = 4  # an outline or a clump combs at three lines or fewer
+# a row carries crop like the typical row: at least this share of it (weeds along
+# the plot's edge or between the rows make weaker lines)
+ROW_SHARE = 0.35
 
 
 def _extent(r: np.ndarray) -> float:
@@ -229,7 +232,7 @@ def find_rows(
     # a row carries crop comparable to the typical row: weeds along the plot's edge
     # or between rows make weaker lines, which are not rows
     typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
-    keep = counts >= 0.35 * typical
+    keep = counts >= ROW_SHARE * typical
     comb = spacing
     offsets, weights = [], []
     for j in np.flatnonzero(keep):

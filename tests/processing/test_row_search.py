@@ -1,11 +1,13 @@
-"""Rows read from the stalks alone, where a tall closed canopy combs too faintly:
-the points standing upright in lines, and the guard against a chance comb."""
+"""The row search's harder readings: rows read from the stalks alone where a tall
+closed canopy combs too faintly (the points standing upright in lines, and the
+guard against a chance comb), and soil curving up at the plot's edges that lines
+up with the rows' comb."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from processing.localization import row_search, rows
+from processing.localization import ground, row_search, rows
 from processing.localization.config import LocateConfig
 from tests.processing.test_localization_stages import (
     _family_cloud,
@@ -93,3 +95,34 @@ def test_tall_maize_in_narrow_rows_whose_canopy_hides_them_is_mapped():
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     score = _score(pm, sc, spec)
     assert score.found >= 0.95 and score.precision >= 0.8
+
+
+def test_soil_curving_up_at_the_plots_edges_is_no_row():
+    """Five rows of 25 cm plants 0.75 m apart over a soil that rises 7 cm toward
+    both edges across the rows, past 1.95 m from the middle: over one plane that
+    soil stands above the crop's cut, and one spacing past each outer row it lines
+    up with the comb as a row would. It is no row, and the spacing is the rows'."""
+    rng = np.random.default_rng(2)
+    n = 150_000
+    x, y = rng.uniform(0, 6, n), rng.uniform(-2.6, 2.6, n)
+    z = 0.07 * np.clip((np.abs(y) - 1.95) / 0.4, 0, 1) + rng.normal(0, 0.006, n)
+    parts = [np.c_[x, y, z]]
+    for ry in np.arange(-2, 3) * 0.75:
+        for px in np.arange(0.1, 6, 0.2):
+            k = 200
+            parts.append(
+                np.c_[
+                    px + rng.normal(0, 0.03, k),
+                    ry + rng.normal(0, 0.03, k),
+                    rng.uniform(0, 0.25, k),
+                ]
+            )
+    xyz = np.vstack(parts)
+    cfg = LocateConfig().with_(row_spacing_m=0.75, units="m")
+    plane = ground.fit_ground_plane(xyz, 400, np.random.default_rng(0))
+    rs, _ = row_search.rows_over(plane, xyz, cfg)
+    assert len(rs.offsets) == 5
+    assert abs(rs.spacing - 0.75) < 0.01
+    assert np.allclose(
+        np.sort(np.abs(rs.offsets)), [0, 0.75, 0.75, 1.5, 1.5], atol=0.02
+    )
