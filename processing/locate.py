@@ -149,6 +149,15 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
     t_read = time.perf_counter() - t0
     if origin is not None:
         cloud = replace(cloud, georef=GeoReference(origin_lat_lon_alt=tuple(origin)))
+    if cfg.units == "auto" and cloud.georef is not None:
+        from processing import georef  # pyproj: only for georeferenced clouds
+
+        if georef.is_metric(cloud.georef):
+            # a georeferenced cloud's units are its CRS's: its rows, which stray
+            # 1-3 % from the planter's spacing over a few rows, would rescale
+            # every height by as much
+            log.info("units: the cloud is georeferenced in metres; read in metres")
+            cfg = replace(cfg, units="m")
     chosen = None
     if cfg.method == "auto":
         pm, method, chosen = locate_auto(cloud, cfg, progress)

@@ -205,6 +205,12 @@ def test_las_in_utm_gives_lat_lon(tmp_path, tof_small):
     ).min(axis=1)
     assert len(feats) >= 0.9 * len(sc.truth)
     assert np.median(d) < 0.01  # metres
+    # its units not given, a cloud in a metric CRS is read in metres, not at the
+    # scale its rows measure (they stray from the planter's nominal spacing)
+    out = locate_stage.main(_cfg(fld.spec), tmp_path / "c.laz", tmp_path / "auto")
+    s = json.loads(out["summary"].read_text())
+    assert s["units_per_m"] == 1.0 and s["units"] == "given as m"
+    assert s["rows"]["spacing_m"] != fld.spec.row_spacing_m
 
 
 def test_a_cloud_without_soil_gives_a_map(tmp_path):
@@ -230,7 +236,8 @@ def test_a_cloud_without_soil_gives_a_map(tmp_path):
         seed_spacing_m=spec.seed_spacing_m,
         stalk_diameter_m=spec.stalk_diameter_m[1] * 1.3,
     )
-    pm = vlocate(PointCloud(sc.xyz, sc.rgb), cfg)
+    # in metres, as the stage reads the PLY below (its ENU origin georeferences it)
+    pm = vlocate(PointCloud(sc.xyz, sc.rgb), cfg.with_(units="m"))
     assert pm.stats["height_base"] == "stalk bases"
     score = score_map(pm.plants, sc.truth, spec.seed_spacing_m / 2)
     # measured: 86 % found at 99 % precision (the same field with its soil: see
