@@ -235,8 +235,7 @@ def _outer_rows_on_crop(rs, crop_uv: np.ndarray):
     )
     if len(counts) < 3 or counts.max() <= 0:
         return rs
-    typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
-    ok = np.flatnonzero(counts >= rows.ROW_SHARE * typical)
+    ok = np.flatnonzero(rows.carries_crop(counts))
     lo, hi = ok[0], ok[-1] + 1
     if hi - lo == len(counts) or hi - lo < 2:
         return rs
@@ -248,10 +247,11 @@ def _outer_rows_on_crop(rs, crop_uv: np.ndarray):
     )
     offsets = rs.offsets[lo:hi]
     # the common step over the rows kept (the soil's lines stood off the comb)
-    k = np.round((offsets - offsets[0]) / rs.spacing)
-    spacing = float(np.polyfit(k, offsets, 1)[0])
     return dataclasses.replace(
-        rs, spacing=spacing, offsets=offsets, row_weights=rs.row_weights[lo:hi]
+        rs,
+        spacing=rows.common_step(offsets, rs.spacing),
+        offsets=offsets,
+        row_weights=rs.row_weights[lo:hi],
     )
 
 

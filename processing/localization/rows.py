@@ -29,9 +29,7 @@ MIN_AGREEING = 3
 AGREE_DEG = 2.0  # rows are straight to a degree or two over a plot (a planter's pass)
 AGREE_SPACING = 0.04  # and evenly spaced within a few percent (the planter's bar)
 AGREE_ROWS = 4  # an outline or a clump combs at three lines or fewer
-# a row carries crop like the typical row: at least this share of it (weeds along
-# the plot's edge or between the rows make weaker lines)
-ROW_SHARE = 0.35
+ROW_SHARE = 0.35  # a row carries this share of the typical row's crop (carries_crop)
 
 
 def _extent(r: np.ndarray) -> float:
@@ -229,10 +227,7 @@ def find_rows(
     d_fit = r_fit[:, None] - lines[None, :]
     if counts.max() <= 0:
         return None
-    # a row carries crop comparable to the typical row: weeds along the plot's edge
-    # or between rows make weaker lines, which are not rows
-    typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
-    keep = counts >= ROW_SHARE * typical
+    keep = carries_crop(counts)
     comb = spacing
     offsets, weights = [], []
     for j in np.flatnonzero(keep):
@@ -250,14 +245,27 @@ def find_rows(
         g = int(np.gcd.reduce(np.abs(k_idx).astype(np.int64)))
         if g > 1 and spacing * g <= s_hi:
             spacing *= g
-            k_idx = k_idx / g
-        spacing = (
-            float(np.polyfit(k_idx, offsets, 1)[0]) if np.ptp(k_idx) > 0 else spacing
-        )
+        spacing = common_step(offsets, spacing)
     shift = centre[0] * np.cos(angle) + centre[1] * np.sin(angle)
     return RowSet(
         angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights), comb
     )
+
+
+def carries_crop(counts: np.ndarray) -> np.ndarray:
+    """Which lines (their crop ``counts``) are rows: those carrying ROW_SHARE of
+    the typical row's crop or more, the typical row the median of the lines with
+    half the fullest one's or more. Weeds along the plot's edge or between the
+    rows make weaker lines, which are not rows."""
+    typical = float(np.median(counts[counts >= 0.5 * counts.max()]))
+    return counts >= ROW_SHARE * typical
+
+
+def common_step(offsets: np.ndarray, spacing: float) -> float:
+    """The rows' common step by least squares, each row a whole number of
+    ``spacing`` from the first."""
+    k = np.round((offsets - offsets[0]) / spacing)
+    return float(np.polyfit(k, offsets, 1)[0]) if np.ptp(k) > 0 else spacing
 
 
 def slice_combs(uv: np.ndarray, hk: np.ndarray, s_range) -> list:
