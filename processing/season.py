@@ -186,9 +186,9 @@ def follow(maps: list[DatedMap]) -> Season:
 def _stories(maps, placed, motions, tracks, spacing) -> dict:
     """found / missed / not_emerged / lost / missing / outside for every plant and
     date. Missing after its last find is "lost" when a cloud shows the place empty
-    on a date after it, or when two maps or more miss it where their clouds cannot
-    tell (two misses of one plant are as rare as a map's miss rate squared); a miss
-    whose cloud cannot tell, or shows the place thin, is "missing"."""
+    on a date after it, or when two maps or more miss it where no cloud shows it
+    standing (two misses of one plant are as rare as a map's miss rate squared); a
+    single miss whose cloud cannot tell, or shows the place thin, is "missing"."""
     hull = [_extent(xy, m.row, spacing) for xy, m in zip(placed, maps)]
     n = len(maps)
     drift = _drifts(tracks, n)
@@ -212,10 +212,12 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
         up = [k for k, v in looks.items() if v is Seen.STANDING]
         last_seen = max([last] + up)
         after = [looks[k] for k in looks if k > last_seen]
-        # gone: a cloud shows the place empty, or two maps miss it where their
-        # clouds cannot tell; a thin place is a map's miss as likely as a loss (a
-        # map misses the plants whose cloud is thin)
-        gone = Seen.EMPTY in after or after.count(Seen.UNKNOWN) >= 2
+        # gone: a cloud shows the place empty, or two maps miss it where neither
+        # cloud shows it standing (two misses of one plant are as rare as a map's
+        # miss rate squared; a thin place says no more for the plant than a cloud
+        # that cannot tell). One thin place alone is a map's miss as likely as a
+        # loss (a map misses the plants whose cloud is thin)
+        gone = Seen.EMPTY in after or len(after) >= 2
         # and the same before its first find: not yet there where a cloud shows
         # the place empty or thin (a seedling breaking the soil), or two maps or
         # more miss it; one map's miss that its cloud cannot tell from a plant not

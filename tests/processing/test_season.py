@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from mission.cli import main
+from processing.season import Seen
 from processing.season_eval import score
 from processing.season_register import register
 from sitl.field import PRESETS, make_field
@@ -306,6 +307,58 @@ def test_a_plant_does_not_shrink_into_a_weed():
     assert season.status[plant5[0].season_id, 3] == "lost"
     others = [t for t in season.tracks if len(t.found) == 5]
     assert len(others) == len(xy) - 1
+
+
+def _shows(v):
+    """A cloud that shows ``v`` wherever it is looked at."""
+    return lambda q, search_m: v
+
+
+def _gone_after(k_gone: int, seen: dict):
+    """Four dates of three rows; plant 5 is on no map from date ``k_gone``; each
+    map's cloud shows ``seen[k]`` wherever it is looked at."""
+    import datetime as dt
+
+    from processing.season import DatedMap, follow
+
+    rng = np.random.default_rng(3)
+    xy = np.array([(i * 0.18, j * 0.76) for j in range(3) for i in range(12)], float)
+    xy[:, 0] += rng.normal(0, 0.03, len(xy))  # the planter's scatter along the row
+    row = np.repeat(np.arange(3), 12)
+    vigour = rng.normal(1.0, 0.15, len(xy))  # a plant's own, date to date
+    maps = []
+    for k, h in enumerate((0.05, 0.15, 0.4, 0.9)):
+        keep = np.arange(len(xy)) != 5 if k >= k_gone else np.ones(len(xy), bool)
+        p = xy + rng.normal(0, 0.01, xy.shape)
+        maps.append(
+            DatedMap(
+                dt.date(2026, 5, 15) + dt.timedelta(days=10 * k),
+                f"d{k}",
+                p[keep],
+                (h * vigour + rng.normal(0, 0.01, len(xy)))[keep],
+                row[keep],
+                0.18,
+                np.arange(len(xy))[keep],
+                look=_shows(seen.get(k, Seen.UNKNOWN)),
+            )
+        )
+    season = follow(maps)
+    (tr,) = [t for t in season.tracks if t.found.get(0, (0,) * 5)[4] == 5]
+    return [season.status[tr.season_id, k] for k in range(4)]
+
+
+def test_two_misses_no_cloud_shows_standing_are_a_loss():
+    """A plant two maps miss where neither cloud shows it standing (thin, or
+    unknown) is lost; one such miss alone is missing (the map's miss as likely as
+    a loss); empty once is lost; standing is the map's miss."""
+    T, U, E, S = Seen.THIN, Seen.UNKNOWN, Seen.EMPTY, Seen.STANDING
+    assert _gone_after(2, {2: T, 3: T})[2:] == ["lost", "lost"]
+    assert _gone_after(2, {2: T, 3: U})[2:] == ["lost", "lost"]
+    assert _gone_after(2, {2: U, 3: U})[2:] == ["lost", "lost"]
+    assert _gone_after(3, {3: T}) == ["found", "found", "found", "missing"]
+    assert _gone_after(3, {3: E})[3] == "lost"
+    assert _gone_after(2, {2: T, 3: S})[2:] == ["missed", "missed"]
+    assert _gone_after(2, {2: S, 3: T})[2:] == ["missed", "missing"]
 
 
 def test_growth_rate_is_measured(season):
