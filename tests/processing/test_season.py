@@ -106,10 +106,10 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
     "missing", not lost. Before, every loss of the last interval was "missing"
     (recall 50-75 %). Scored per planting site, as a map counts plants: one twin of
     a double lost while the other stands is no loss a map can show. Measured
-    (2026-12-17, night): 15 of 17 lost sites found, none false (88 % recall, 100 %
-    precision); per plant 15 of 19 (79 %: the 2 more are such twins, one of them
-    found since the maps' rows over the soil's local relief). Per plant it was 15
-    of 18 before, 16 of 18 before the maps' leaf rule was narrowed to 3/4 of a seed
+    (2026-12-20): 16 of 17 lost sites found, none false (94 % recall, 100 %
+    precision), per plant the same; 15 of 17 before two thin misses made a loss
+    (2026-12-17, night: per plant 15 of 19, the 2 more such twins). Per plant it
+    was 15 of 18 before, 16 of 18 before the maps' leaf rule was narrowed to 3/4 of a seed
     spacing and the height track came to cross longer gaps; with every thin place
     taken for empty 17 and none false, and by the points' count alone 17 and 2
     false."""
