@@ -213,10 +213,9 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
         last_seen = max([last] + up)
         after = [looks[k] for k in looks if k > last_seen]
         # gone: a cloud shows the place empty, or two maps miss it where neither
-        # cloud shows it standing (two misses of one plant are as rare as a map's
-        # miss rate squared; a thin place says no more for the plant than a cloud
-        # that cannot tell). One thin place alone is a map's miss as likely as a
-        # loss (a map misses the plants whose cloud is thin)
+        # cloud shows it standing (a thin place says no more for the plant than a
+        # cloud that cannot tell). One thin place alone is a map's miss as likely
+        # as a loss (a map misses the plants whose cloud is thin)
         gone = Seen.EMPTY in after or len(after) >= 2
         # and the same before its first find: not yet there where a cloud shows
         # the place empty or thin (a seedling breaking the soil), or two maps or
