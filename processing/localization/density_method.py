@@ -190,7 +190,10 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     p = sl.plants_xyz
     half = cfg.seed_spacing_m / 2
     with timer.stage("votes"):  # the density histogram and its maxima
-        peaks = maxima(p[p[:, 2] <= STALK_ZONE_M, :2], CELL_M, SIGMA_M, half)
+        low = p[p[:, 2] <= STALK_ZONE_M, :2]
+        if not len(low):  # no plant point stands in the stalks' zone
+            raise LocateError(ff.NONE_ON_ROWS)
+        peaks = maxima(low, CELL_M, SIGMA_M, half)
     with timer.stage("extract"):  # the row check, then the radius filter
         tol = max(cfg.row_tolerance_m, 0.16 * cfg.row_spacing_m)
         kept = _on_rows(peaks, row_y, tol, half)

@@ -78,6 +78,11 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
             # sensor (TLS, a ToF on a vehicle) has as +z. Both are tried, and
             # the axis whose comb explains more of the crop is kept
             planes = ground.without_soil(sample, plane)
+        elif plane.up_doubtful:
+            # the reaches do not tell the plants' side: the crop's is the side
+            # whose points comb into rows, the strays' and the soil's do not
+            log.info("ground: the plants' side is not clear; both sides are combed")
+            planes.append(ground.other_side(sample, plane))
     with timer.stage("rows"):
         tried, errors = [], []
         for p in planes:

@@ -23,12 +23,20 @@ class Plane:
     # plant reaches: noise, roughness and ridges lie on both sides of the soil's
     # middle alike. inf where there is no soil to read
     soil_sigma: float = float("inf")
+    # the plants' side was not clear: the two sides' reaches within UP_CLEAR of
+    # each other (the other side is worth trying: see other_side)
+    up_doubtful: bool = False
 
     def heights(self, xyz: np.ndarray) -> np.ndarray:
         return xyz @ self.normal - self.d
 
 
 REACH_PCT = 0.5  # % of points at each end left out of the plants' reach
+# the plants reach clearly further than the other side when by a quarter more: stray
+# points a cloud scatters about its soil reach both sides alike, and where they are
+# more than REACH_PCT of the points both reaches are theirs (a seedling field's
+# plants stand no higher than an SfM cloud's strays lie below it)
+UP_CLEAR = 1.25
 # a stalk's bottom holds five points within its window; a stray point, one
 SUPPORT_POINTS = 5
 
@@ -69,6 +77,12 @@ def fit_ground_plane(
         m = inl.mean(axis=0)
         n = np.linalg.svd(inl - m, full_matrices=False)[2][2]
         d = float(m @ n)
+    return _oriented(q, centre, n, d, thr, choose=True)
+
+
+def _oriented(q, centre, n, d, thr, choose: bool) -> Plane:
+    """The plane n . q = d (``q`` the sample less ``centre``) as a Plane, its
+    normal turned to the plants' side where ``choose``, else kept."""
     # up is the side the plants reach further to: tillage ridges, clods and noise
     # lie on both sides of the soil's middle, the plants on one only and higher than
     # the soil's relief. (Counting the points on each side, as this did, is a coin
@@ -79,8 +93,9 @@ def fit_ground_plane(
     band = np.abs(h) < 3 * thr
     h = h - (float(np.median(h[band])) if band.any() else 0.0)
     lo, hi = np.percentile(h, [REACH_PCT, 100 - REACH_PCT])
-    if -lo > hi:
-        n, d, h = -n, -d, -h
+    if choose and -lo > hi:
+        n, d, h, lo, hi = -n, -d, -h, -hi, -lo
+    doubtful = bool(0 < -lo and 0 < hi and max(-lo, hi) < UP_CLEAR * min(-lo, hi))
     frac = float(np.mean(np.abs(q @ n - d) < thr))
     below = -h[band & (h < 0)]
     sigma = half_normal_sigma(below) if len(below) >= 100 else float("inf")
@@ -90,6 +105,23 @@ def fit_ground_plane(
         threshold=thr,
         inlier_fraction=frac,
         soil_sigma=sigma if sigma > 0 else float("inf"),
+        up_doubtful=doubtful,
+    )
+
+
+def other_side(sample: np.ndarray, plane: Plane) -> Plane:
+    """``plane`` facing the other way, its soil read from that side: where the
+    reaches could not tell the plants' side (``up_doubtful``), both are combed,
+    and the side whose points stand in rows is the crop's."""
+    centre = np.median(sample, axis=0)
+    n = -plane.normal
+    return _oriented(
+        sample - centre,
+        centre,
+        n,
+        -plane.d - float(centre @ n),
+        plane.threshold,
+        choose=False,
     )
 
 

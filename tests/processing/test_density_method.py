@@ -254,3 +254,32 @@ def test_a_tall_tof_field_is_read_in_its_stalks_zone():
     s = score_map(pm.plants, sc.truth, spec.seed_spacing_m / 2, 1.0)
     assert s.found >= 0.9 and s.precision >= 0.95
     assert s.height_mae_cm <= 6.0
+
+
+def test_no_plant_point_in_the_stalks_zone_is_no_plant_on_the_rows(
+    tof_small, monkeypatch
+):
+    """Plants whose every point stands above the stalks' zone (a canopy seen
+    from above with its stalks lost, or a frame read upside down) leave the
+    zone's density empty. That is no plant on the rows, a LocateError, which
+    sends an "auto" soil on to a reading without soil: never numpy's error on
+    an empty array (a development TLS field, its soil cut, gave that)."""
+    import dataclasses
+
+    import pytest
+
+    from processing.errors import LocateError
+    from processing.localization import field_frame as ff
+    from processing.localization.density_method import STALK_ZONE_M
+
+    separate = ff.separate_soil
+
+    def lifted(*a, **k):  # every plant point a metre over the zone
+        s = separate(*a, **k)
+        xyz = s.plants_xyz + [0.0, 0.0, STALK_ZONE_M + 1.0]
+        return dataclasses.replace(s, plants_xyz=xyz)
+
+    monkeypatch.setattr(ff, "separate_soil", lifted)
+    fld, sc = tof_small
+    with pytest.raises(LocateError, match="no plant stands on them"):
+        locate(PointCloud(sc.xyz, sc.rgb), _cfg(fld.spec, units="m", soil="present"))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from processing.localization import field_frame as ff
 from processing.localization import ground, row_search, rows
 from processing.localization.config import LocateConfig
 from tests.processing.test_localization_stages import (
@@ -126,3 +127,44 @@ def test_soil_curving_up_at_the_plots_edges_is_no_row():
     assert np.allclose(
         np.sort(np.abs(rs.offsets)), [0, 0.75, 0.75, 1.5, 1.5], atol=0.02
     )
+
+
+def _seedlings_in_strays(seed: int) -> np.ndarray:
+    """Five rows 0.5 m apart of 8 cm seedlings on flat soil, and 1.5 % of the
+    points strays 30 cm either side of it, as an SfM cloud scatters them."""
+    rng = np.random.default_rng(seed)
+    soil = np.c_[rng.uniform(0, 3, (40_000, 2)), rng.normal(0, 0.005, 40_000)]
+    base = np.array(
+        [(x, y) for y in np.arange(5) * 0.5 + 0.5 for x in np.arange(15) * 0.2 + 0.1]
+    )
+    per = np.repeat(base, 60, axis=0) + rng.normal(0, 0.008, (len(base) * 60, 2))
+    plants = np.c_[per, rng.uniform(0.0, 0.08, len(per))]
+    n = int(0.015 * (len(soil) + len(plants)))
+    strays = np.c_[rng.uniform(0, 3, (n, 2)), rng.uniform(-0.3, 0.3, n)]
+    return np.vstack([soil, plants, strays])
+
+
+def test_where_the_reaches_cannot_tell_up_the_rows_do():
+    """Strays more than REACH_PCT of the points, reaching further than the
+    seedlings stand, make the reaches of the two sides a coin toss (a held-out
+    SfM field of 8 cm seedlings, 1.2 % strays, was refused at 1.5 M points and
+    mapped at 0.75 M). Where the reaches are within UP_CLEAR of each other, both
+    sides are combed and the crop's side, whose points stand in rows, is kept."""
+    cfg = LocateConfig(
+        row_spacing_m=0.5, seed_spacing_m=0.2, stalk_diameter_m=0.01, units="m"
+    )
+    wrong = 0
+    for seed in range(8):
+        xyz = _seedlings_in_strays(seed)
+        rng = np.random.default_rng(cfg.seed)  # as find_frame samples and fits
+        sample = xyz[rng.integers(0, len(xyz), min(len(xyz), cfg.fit_sample))]
+        pl = ground.fit_ground_plane(sample, cfg.ransac_iterations, rng)
+        if not pl.up_doubtful:
+            continue
+        wrong += pl.normal[2] < 0
+        plane, rs, _, _ = ff.find_frame(
+            xyz, cfg, np.random.default_rng(cfg.seed), ff.StageTimer()
+        )
+        assert plane.normal[2] > 0.99
+        assert abs(rs.spacing - 0.5) < 0.01 and len(rs.offsets) == 5
+    assert wrong >= 1  # the reaches alone turned some of these upside down
