@@ -78,11 +78,6 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
             # sensor (TLS, a ToF on a vehicle) has as +z. Both are tried, and
             # the axis whose comb explains more of the crop is kept
             planes = ground.without_soil(sample, plane)
-        elif plane.up_doubtful:
-            # the reaches do not tell the plants' side: the crop's is the side
-            # whose points comb into rows, the strays' and the soil's do not
-            log.info("ground: the plants' side is not clear; both sides are combed")
-            planes.append(ground.other_side(sample, plane))
     with timer.stage("rows"):
         tried, errors = [], []
         for p in planes:
@@ -90,6 +85,18 @@ def find_frame(xyz: np.ndarray, cfg: LocateConfig, rng, timer: StageTimer):
                 tried.append((p, *rows_over(p, sample, cfg)))
             except LocateError as exc:
                 errors.append(exc)
+        if not tried and cfg.soil != "absent" and plane.up_doubtful:
+            # the reaches did not tell the plants' side, and the side they chose
+            # shows no crop in rows: the other side may be the crop's. Only then:
+            # a soil's own relief (ridges, the furrows under a plane along their
+            # crests) combs into rows too, and a race of the two combs took it
+            # for the crop on a field whose first side was right
+            log.info("ground: the plants' side was not clear; the other is read")
+            other = ground.other_side(sample, plane)
+            try:
+                tried.append((other, *rows_over(other, sample, cfg)))
+            except LocateError:
+                pass  # the first side's reason stands
         if not tried:
             no_rows = str(errors[0]) == NO_ROWS
             if no_rows and cfg.soil == "auto" and rows_without_soil(plane, sample, cfg):

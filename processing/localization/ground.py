@@ -111,8 +111,8 @@ def _oriented(q, centre, n, d, thr, choose: bool) -> Plane:
 
 def other_side(sample: np.ndarray, plane: Plane) -> Plane:
     """``plane`` facing the other way, its soil read from that side: where the
-    reaches could not tell the plants' side (``up_doubtful``), both are combed,
-    and the side whose points stand in rows is the crop's."""
+    reaches could not tell the plants' side (``up_doubtful``) and the side they
+    chose shows no crop in rows, the other side is read."""
     centre = np.median(sample, axis=0)
     n = -plane.normal
     return _oriented(

@@ -148,8 +148,8 @@ def test_where_the_reaches_cannot_tell_up_the_rows_do():
     """Strays more than REACH_PCT of the points, reaching further than the
     seedlings stand, make the reaches of the two sides a coin toss (a held-out
     SfM field of 8 cm seedlings, 1.2 % strays, was refused at 1.5 M points and
-    mapped at 0.75 M). Where the reaches are within UP_CLEAR of each other, both
-    sides are combed and the crop's side, whose points stand in rows, is kept."""
+    mapped at 0.75 M). Where the reaches are within UP_CLEAR of each other and
+    the side they chose shows no crop in rows, the other side is read."""
     cfg = LocateConfig(
         row_spacing_m=0.5, seed_spacing_m=0.2, stalk_diameter_m=0.01, units="m"
     )
