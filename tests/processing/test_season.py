@@ -109,8 +109,8 @@ def test_losses_under_a_closed_canopy_are_reported(tmp_path):
     (2026-12-20): 16 of 17 lost sites found, none false (94 % recall, 100 %
     precision), per plant the same; 15 of 17 before two thin misses made a loss
     (2026-12-17, night: per plant 15 of 19, the 2 more such twins). Per plant it
-    was 15 of 18 before, 16 of 18 before the maps' leaf rule was narrowed to 3/4 of a seed
-    spacing and the height track came to cross longer gaps; with every thin place
+    was 15 of 18 before, 16 of 18 before the maps' leaf rule was narrowed to 3/4 of
+    a seed spacing and the height track came to cross longer gaps; with every thin place
     taken for empty 17 and none false, and by the points' count alone 17 and 2
     false."""
     from dataclasses import replace
