@@ -9,13 +9,15 @@ what its leaves show.
 from __future__ import annotations
 
 import numpy as np
+from scipy import optimize, special
 
 from processing.localization.rowdp import from_own_lines, nearest_row
 from processing.localization.stems import Stem
 
 STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
 # the row tolerance from the strong plants' distances from their rows' lines: four
-# robust standard deviations (a plant's lateral seeding error is normal)
+# standard deviations of the planter's scatter (a seed's lateral error is normal:
+# one plant in 16,000 lies further)
 TOL_SIGMAS = 4.0
 MIN_STRONG = 8  # fewer strong plants than this read no spread
 WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no plant
@@ -40,8 +42,11 @@ def validate_stems(
     base = np.array([s.base_points for s in stems])
     cont = np.array([s.continuity for s in stems])
     xy = np.array([[s.x_m, s.y_m] for s in stems])
-    lat = np.min(np.abs(xy[:, 1:2] - row_y_m[None, :]), axis=1)
+    row_of = nearest_row(xy[:, 1], row_y_m)
+    lat = np.abs(xy[:, 1] - row_y_m[row_of])
     sigma = 1.4826 * float(np.median(lat[strong]))
+    own = from_own_lines(xy, row_of, strong, lat)
+    own_sigma = lateral_sigma(own[strong], float(np.max(own[strong])))
     weak = votes < WEAK * ref
     leafy = dominated(xy, votes, 0.75 * seed_spacing_m)
     stalk_at = 0.6 * float(np.median(cont[strong]))
@@ -60,6 +65,11 @@ def validate_stems(
         # the row check on the fitted stem bases, which sit on the row line far more
         # tightly than vote peaks
         "off_row": lat > max(row_tolerance_m, 4 * sigma),
+        # further from its row's own line than the planter puts a seed (TOL_SIGMAS
+        # of its scatter, read apart from the peaks strewn across the row); soft,
+        # so a plant a lean or a hidden base carried off the line keeps an empty
+        # seed slot, and a drooped leaf's tip beside a plant does not take one
+        "off_own_line": own > max(row_tolerance_m, TOL_SIGMAS * own_sigma),
         # a weak peak closer to a much stronger plant than a planter puts seeds
         # (closer than 3/4 of a seed spacing: one gap in five at a planter's
         # spacing CV of 0.3; farther, the row prior weighs the gap by itself)
@@ -130,6 +140,53 @@ def row_tolerance(res: np.ndarray, lo: float, hi: float) -> float:
     """TOL_SIGMAS robust deviations of the strong plants' distances ``res`` from
     their rows, between ``lo`` and ``hi``."""
     return float(np.clip(TOL_SIGMAS * 1.4826 * np.median(res), lo, hi))
+
+
+def lateral_sigma(res: np.ndarray, span: float, iterations: int = 200) -> float:
+    """The planter's lateral scatter in distances ``res`` from the rows' lines,
+    each at most ``span``: the half-normal part (truncated at ``span``) of a
+    mixture with a uniform part. A seed lands off its row by a normal error,
+    while a leaf's peak (a tip drooped to the soil, a blade across the row) lands
+    anywhere across the band it was drawn from. Where such peaks are strong, a
+    robust spread of all the distances reads the leaves' spread, not the
+    planter's (a 5 cm band strewn evenly has a median of 2.5 cm: a 15 cm row
+    check, whatever the seeds' own 1 cm scatter); the mixture's normal part
+    does not."""
+    r = np.asarray(res, float)
+    r = r[(r >= 0) & (r <= span)]
+    if len(r) < MIN_STRONG or span <= 0:
+        return 1.4826 * float(np.median(res)) if len(res) else 0.0
+    sigma, w = max(1.4826 * float(np.median(r)), 1e-3 * span), 0.8
+    for _ in range(iterations):
+        mass = special.erf(span / (sigma * np.sqrt(2)))  # of the half-normal
+        density = np.sqrt(2 / np.pi) / (sigma * mass) * np.exp(-0.5 * (r / sigma) ** 2)
+        normal = w * density
+        g = normal / (normal + (1 - w) / span)
+        if g.sum() < 1e-9:
+            break
+        w_new = min(float(g.mean()), 1 - 1e-9)
+        s_new = _truncated_sigma(float(np.sum(g * r * r) / g.sum()), span)
+        done = abs(s_new - sigma) < 1e-6 * span and abs(w_new - w) < 1e-6
+        sigma, w = s_new, w_new
+        if done:
+            break
+    return sigma
+
+
+def _truncated_sigma(m2: float, span: float) -> float:
+    """The sigma whose half-normal, truncated at ``span``, has second moment
+    ``m2``; capped where the moment is a uniform's (span^2 / 3) or over."""
+    if m2 >= span * span / 3 * (1 - 1e-6):
+        return 1e3 * span
+    if m2 <= (1e-6 * span) ** 2:  # every distance nil: rows of one line each
+        return 1e-6 * span
+
+    def moment(sig):
+        t = span / sig
+        tail = 2 * t * np.exp(-0.5 * t * t) / np.sqrt(2 * np.pi)
+        return sig * sig * (1 - tail / special.erf(t / np.sqrt(2))) - m2
+
+    return float(optimize.brentq(moment, 1e-6 * span, 1e3 * span))
 
 
 def near_row_lines(xy, votes, penalty, row_y, tol: float, cfg):

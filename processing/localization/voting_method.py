@@ -25,10 +25,10 @@ from processing.localization.config import LocateConfig, thread_pool
 from processing.plants import PlantMap
 
 # Rules that weigh against a candidate in the row prior instead of rejecting it:
-# a leaf's peak beside a stronger plant, a base without stem points (and, where
-# no leaf reaches the next seed's place, a stalk seen in pieces). Failing them
-# counts once, as rowdp.RULE_LOG_ODDS
-SOFT_RULES = ("leaf_of_neighbour", "no_stem")
+# a leaf's peak beside a stronger plant, a base without stem points, a base off
+# its row's own line (and, where no leaf reaches the next seed's place, a stalk
+# seen in pieces). Failing them counts once, as rowdp.RULE_LOG_ODDS
+SOFT_RULES = ("leaf_of_neighbour", "no_stem", "off_own_line")
 # A leaf reaches out from its stalk about half its plant's height at most (maize
 # leaves run 0.4-0.8 of the plant's height, rising as they go): where the canopy
 # stands under 1 / LEAF_REACH seed spacings no leaf reaches the next seed's place,
@@ -235,8 +235,8 @@ def _measure(
 
 
 def _soft_rules(sl: ff.Soil, cfg: LocateConfig) -> tuple[str, ...]:
-    if not cfg.row_prior:
-        return ()
+    if not cfg.row_prior:  # nothing weighs them: only the base off its line is
+        return ("off_own_line",)  # soft by nature (a lean carries a plant off)
     if sl.canopy_m * LEAF_REACH < cfg.seed_spacing_m:
         return (*SOFT_RULES, "broken")
     return SOFT_RULES

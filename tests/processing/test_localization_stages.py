@@ -234,6 +234,73 @@ def test_extraction_row_check_and_suppression():
     assert supp[0] == [c[1]]
 
 
+@pytest.mark.parametrize("sigma", [0.005, 0.01, 0.02])
+def test_the_planters_scatter_is_read_through_peaks_strewn_across_the_band(sigma):
+    from processing.localization.validate import lateral_sigma
+
+    rng = np.random.default_rng(11)
+    seeds = np.abs(rng.normal(0, sigma, 400))
+    seeds = seeds[seeds <= 0.05]
+    strewn = rng.uniform(0, 0.05, 200)
+    assert lateral_sigma(seeds, 0.05) == pytest.approx(sigma, rel=0.15)
+    mixed = lateral_sigma(np.r_[seeds, strewn], 0.05)
+    assert mixed == pytest.approx(sigma, rel=0.25)
+    # a robust spread of both reads the strewn peaks' spread into the seeds'
+    assert 1.4826 * np.median(np.r_[seeds, strewn]) > 1.2 * mixed
+
+
+def test_a_base_off_its_rows_own_line_is_weighed_against():
+    """Rows sown a little off parallel (each planter's pass follows its own
+    line) with seeds 1 cm off it, and beside each plant a drooped leaf's tip
+    nearly as strong, up to 14 cm across the row. Against the rows' evenly
+    spaced lines and the strong peaks' robust spread, tips and plants together,
+    few tips are off the row; against each row's own line and the planter's
+    scatter (the tips read apart), every tip over 10 cm off is weighed against
+    and no plant is."""
+    from processing.localization import validate
+
+    rng = np.random.default_rng(5)
+    row_y = np.arange(4) * 0.9
+    drift = np.array([0.012, -0.01, 0.014, -0.012])  # m across per m along
+    stems_, is_plant = [], []
+    for r in range(4):
+        for x in np.arange(-2.4, 2.41, 0.3):
+            line = row_y[r] + drift[r] * x
+            for y, plant in (
+                (line + rng.normal(0, 0.01), True),
+                (line + rng.choice([-1, 1]) * rng.uniform(0, 0.14), False),
+            ):
+                stems_.append(
+                    stems.Stem(
+                        float(x + (0 if plant else 0.1)),
+                        float(y),
+                        (0.0, 0.0),
+                        0.5,
+                        40,
+                        60,
+                        0.9,
+                    )
+                )
+                is_plant.append(plant)
+    is_plant = np.array(is_plant)
+    votes = np.where(is_plant, 10.0, 8.0) + rng.uniform(0, 1, len(is_plant))
+    xy = np.array([[s.x_m, s.y_m] for s in stems_])
+    own_off = np.abs(
+        xy[:, 1]
+        - (
+            row_y[np.round(xy[:, 1] / 0.9).astype(int).clip(0, 3)]
+            + drift[np.round(xy[:, 1] / 0.9).astype(int).clip(0, 3)] * xy[:, 0]
+        )
+    )
+    ok, reasons, failed = validate.validate_stems(
+        stems_, votes, row_y, 0.3, 0.05, ("off_own_line",)
+    )
+    assert ok[is_plant].all() and not failed[is_plant].any()
+    far = ~is_plant & (own_off > 0.1)
+    assert far.sum() >= 15 and (failed[far] > 0).all()
+    assert reasons["off_row"] <= 0.2 * far.sum()  # the evenly spaced lines' check
+
+
 def test_stem_base_from_a_leaning_stalk():
     """The base is where the axis meets the soil, not where the votes peak."""
     pts = _stalk(2.0, 1.0, n=800, h=0.6, lean=(0.15, 0.05))
@@ -445,9 +512,10 @@ def test_short_plants_with_stalks_lost_low_are_weighed_by_the_row_prior():
     cfg = METHOD["maize"].with_(seed_spacing_m=0.26)
     assert "broken" in vm._soft_rules(SimpleNamespace(canopy_m=0.24), cfg)
     assert "broken" not in vm._soft_rules(SimpleNamespace(canopy_m=1.2), cfg)
-    assert (
-        vm._soft_rules(SimpleNamespace(canopy_m=0.24), cfg.with_(row_prior=False)) == ()
-    )
+    # without the row prior only the base off its row's own line stays soft
+    # (nothing weighs it, and a lean carries a plant off its line)
+    no_prior = cfg.with_(row_prior=False)
+    assert vm._soft_rules(SimpleNamespace(canopy_m=0.24), no_prior) == ("off_own_line",)
 
 
 def test_the_soils_spread_is_read_from_below_it():
