@@ -44,7 +44,7 @@ def validate_stems(
     xy = np.array([[s.x_m, s.y_m] for s in stems])
     row_of = nearest_row(xy[:, 1], row_y_m)
     lat = np.abs(xy[:, 1] - row_y_m[row_of])
-    sigma = 1.4826 * float(np.median(lat[strong]))
+    sigma = robust_sigma(lat[strong])
     own = from_own_lines(xy, row_of, strong, lat)
     own_sigma = lateral_sigma(own[strong], float(np.max(own[strong])))
     weak = votes < WEAK * ref
@@ -139,7 +139,12 @@ def merge_close(
 def row_tolerance(res: np.ndarray, lo: float, hi: float) -> float:
     """TOL_SIGMAS robust deviations of the strong plants' distances ``res`` from
     their rows, between ``lo`` and ``hi``."""
-    return float(np.clip(TOL_SIGMAS * 1.4826 * np.median(res), lo, hi))
+    return float(np.clip(TOL_SIGMAS * robust_sigma(res), lo, hi))
+
+
+def robust_sigma(res: np.ndarray) -> float:
+    """The standard deviation a half-normal's median distance ``res`` gives."""
+    return 1.4826 * float(np.median(res)) if len(res) else 0.0
 
 
 def lateral_sigma(res: np.ndarray, span: float, iterations: int = 200) -> float:
@@ -155,8 +160,8 @@ def lateral_sigma(res: np.ndarray, span: float, iterations: int = 200) -> float:
     r = np.asarray(res, float)
     r = r[(r >= 0) & (r <= span)]
     if len(r) < MIN_STRONG or span <= 0:
-        return 1.4826 * float(np.median(res)) if len(res) else 0.0
-    sigma, w = max(1.4826 * float(np.median(r)), 1e-3 * span), 0.8
+        return robust_sigma(res)
+    sigma, w = max(robust_sigma(r), 1e-3 * span), 0.8
     for _ in range(iterations):
         mass = special.erf(span / (sigma * np.sqrt(2)))  # of the half-normal
         density = np.sqrt(2 / np.pi) / (sigma * mass) * np.exp(-0.5 * (r / sigma) ** 2)

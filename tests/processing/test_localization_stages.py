@@ -285,13 +285,8 @@ def test_a_base_off_its_rows_own_line_is_weighed_against():
     is_plant = np.array(is_plant)
     votes = np.where(is_plant, 10.0, 8.0) + rng.uniform(0, 1, len(is_plant))
     xy = np.array([[s.x_m, s.y_m] for s in stems_])
-    own_off = np.abs(
-        xy[:, 1]
-        - (
-            row_y[np.round(xy[:, 1] / 0.9).astype(int).clip(0, 3)]
-            + drift[np.round(xy[:, 1] / 0.9).astype(int).clip(0, 3)] * xy[:, 0]
-        )
-    )
+    row = np.round(xy[:, 1] / 0.9).astype(int).clip(0, 3)
+    own_off = np.abs(xy[:, 1] - (row_y[row] + drift[row] * xy[:, 0]))
     ok, reasons, failed = validate.validate_stems(
         stems_, votes, row_y, 0.3, 0.05, ("off_own_line",)
     )
