@@ -37,6 +37,10 @@ class FieldSpec:
     # where leaves point: "across" the row (maize's two ranks turned to the light),
     # "along" it, or "fan" (every leaf its own azimuth)
     leaf_azimuth: str = "across"
+    # which side of the row each plant's first leaf is on: "one" (every plant the same,
+    # the presets as they were measured) or "either" (drawn per plant: a seed falls in
+    # the furrow in any orientation, and its first leaf follows it)
+    first_leaf_side: str = "one"
     weeds_per_m2: float = 0.0
     ridge_amplitude_m: float = 0.015  # tillage ridges along the rows
     roughness_m: float = 0.008
@@ -228,6 +232,17 @@ def _row_positions(spec: FieldSpec, rng: np.random.Generator, row: int) -> np.nd
     return xs - xs.mean()
 
 
+def _other_side(spec: FieldSpec, rng) -> int:
+    """1 where a plant's first leaf is turned to the row's other side."""
+    if spec.first_leaf_side == "one":
+        return 0
+    if spec.first_leaf_side == "either":
+        return int(rng.integers(0, 2))
+    raise ValueError(
+        f"first_leaf_side must be 'one' or 'either', not {spec.first_leaf_side!r}"
+    )
+
+
 def _mark_doubles(plants: list[dict], half_spacing_m: float) -> None:
     """The paper's definition: plants of a row closer than half the seed spacing."""
     by_row: dict[int, list[dict]] = {}
@@ -300,6 +315,8 @@ def make_field(spec: FieldSpec) -> Field:
     )
 
     lo, hi = spec.height_m
+    # a stream of its own, so that drawing the side leaves the rest of the field as it was
+    side_rng = np.random.default_rng([spec.seed, 0x1EAF])
     # heights vary smoothly along a row (soil, emergence) plus per-plant noise
     plants = []
     for p in raw:
@@ -322,6 +339,7 @@ def make_field(spec: FieldSpec) -> Field:
                 leaf_azimuth_rad=float(
                     {"across": np.pi / 2, "along": 0.0}.get(spec.leaf_azimuth, 0.0)
                     + rng.normal(0, 0.6)
+                    + np.pi * _other_side(spec, side_rng)
                 ),
                 double_of=p["double_of"],
             )

@@ -67,6 +67,7 @@ def family_spec(
         leaf_rise_deg=tuple(sorted(rng.uniform(15.0, 80.0, 2).round(1))),
         leaf_droop=(0.5, float(rng.uniform(0.8, 2.0))),
         leaf_azimuth=str(rng.choice(["across", "along", "fan"])),
+        first_leaf_side="either",
         weeds_per_m2=float(rng.choice([0.0, rng.uniform(0.5, 8.0)])),
         ridge_amplitude_m=float(rng.uniform(0.0, 0.04)),
         roughness_m=float(rng.uniform(0.002, 0.015)),

@@ -361,13 +361,14 @@ def _score(pm, sc, spec):
     return score_map(pm.plants, sc.truth, gate, spec.units_per_m)
 
 
-def _family_cloud(seed: int, sensing: str | None, points: int):
-    """A development field of the family, and its sampled cloud."""
+def _family_cloud(seed: int, sensing: str | None, points: int, **changes):
+    """A development field of the family (its spec with ``changes``), and its
+    sampled cloud."""
     from sitl.field import make_field
     from sitl.field_cloud import sample_cloud
     from sitl.field_family import family_spec
 
-    spec = family_spec(seed, sensing, points)
+    spec = family_spec(seed, sensing, points).with_(**changes)
     return spec, sample_cloud(make_field(spec))
 
 
@@ -591,11 +592,13 @@ def test_seedlings_on_a_slope_with_their_soil_cut_give_their_map():
 
 
 def test_a_tall_canopys_height_slices_agree_on_its_rows():
-    """1.9-2.6 m maize in rows 0.49 m apart (development family seed 14, ToF-like):
-    the leaves cross the rows at every height and no comb is clear (all the crop
-    0.03, each fifth of its heights 0.05-0.06). Three of the five slices comb at one
-    angle and spacing, so the rows are read on them (it was refused: no crop rows)."""
-    spec, sc = _family_cloud(14, "tof", 600_000)
+    """1.9-2.6 m maize in rows 0.49 m apart (development family seed 14, ToF-like,
+    every plant's first leaf on the same side, as the family drew it when this was
+    found): the leaves cross the rows at every height and no comb is clear (all the
+    crop 0.03, each fifth of its heights 0.05-0.06). Three of the five slices comb
+    at one angle and spacing, so the rows are read on them (it was refused: no crop
+    rows). With its first leaves on either side the crop combs at 0.09 itself."""
+    spec, sc = _family_cloud(14, "tof", 600_000, first_leaf_side="one")
     assert spec.height_m[0] > 1.8 and spec.row_spacing_m < 0.5
     pm = _locate_with_planter(sc, spec)
     assert pm.stats["hough_slices_agreeing"] >= 3

@@ -124,3 +124,26 @@ def test_weeds_leave_the_crop_its_points_in_a_sparse_cloud():
     crop = int(np.count_nonzero(over > 0.3))
     non_soil = int(np.count_nonzero(over > 0.03))
     assert crop > 0.5 * corn_area / (corn_area + weed_area) * non_soil
+
+
+def test_a_familys_first_leaves_fall_on_either_side_of_the_row():
+    """A seed falls in the furrow in any orientation: the family turns each plant's
+    first leaf to one side of its row or the other, about half each, and drawing
+    the side changes nothing else in the field. The presets keep one side."""
+    from sitl.field_family import family_spec
+
+    spec = family_spec(3, "sfm", 100_000)
+    assert spec.first_leaf_side == "either"
+    either, one = make_field(spec), make_field(spec.with_(first_leaf_side="one"))
+    turned = np.array(
+        [
+            abs(np.angle(np.exp(1j * (a.leaf_azimuth_rad - b.leaf_azimuth_rad))))
+            for a, b in zip(either.plants, one.plants)
+        ]
+    )
+    # each plant's first leaf is its own or turned by half a circle
+    assert np.all((turned < 1e-9) | (np.abs(turned - np.pi) < 1e-9))
+    assert 0.35 < np.mean(turned > 1) < 0.65
+    assert [p.base_xyz_m for p in either.plants] == [p.base_xyz_m for p in one.plants]
+    assert either.weeds == one.weeds
+    assert PRESETS["cloud1"].first_leaf_side == "one"
