@@ -215,25 +215,26 @@ def find_rows(
         phase *= 2
     m = np.arange(np.floor(r.min() / spacing) - 1, np.ceil(r.max() / spacing) + 2)
     lines = (phase + m) * spacing
-    # keep lines with real crop along them (judged on all the crop, when the comb
-    # was found on a part of it); refine each one's offset
-    r_fit = r
+    # keep lines with real crop along them and refine each one's offset, both on
+    # all the crop when the comb was found on a part of it (a cut over a sloped
+    # plane holds few of a low row's seedlings, and its weeds place the line)
     if uv_count is not None:
         uc = uv_count - centre
         r = uc[:, 0] * np.cos(angle) + uc[:, 1] * np.sin(angle)
     d = r[:, None] - lines[None, :]
     near = np.abs(d) < spacing / 4
     counts = near.sum(axis=0).astype(float)
-    d_fit = r_fit[:, None] - lines[None, :]
     if counts.max() <= 0:
         return None
     keep = carries_crop(counts)
     comb = spacing
     offsets, weights = [], []
     for j in np.flatnonzero(keep):
-        # the row's own line: the middle of the comb's points close to it, twice
-        dj = d_fit[np.abs(d_fit[:, j]) < spacing / 4, j]
-        c = float(np.median(dj)) if len(dj) else 0.0
+        # the row's own line: the middle of the comb's points close to its densest
+        # strip (weeds between the rows outweigh a seedling row's few points, and
+        # the middle of them all can lie off the row)
+        dj = d[near[:, j], j]
+        c = _densest_strip(dj, spacing) if len(dj) else 0.0
         dj = dj[np.abs(dj - c) < spacing / 8]
         offsets.append(lines[j] + (float(np.median(dj)) if len(dj) else c))
         weights.append(counts[j] / counts.max())
@@ -250,6 +251,24 @@ def find_rows(
     return RowSet(
         angle, spacing, np.sort(offsets) + shift, contrast, np.array(weights), comb
     )
+
+
+# A row's plants stand on its line within their planter's scatter (1-3 cm), where
+# weeds between the rows are spread over the inter-row: across a row, the strip of
+# a 32nd of the spacing (2.4 cm at 76 cm rows) holding most points is its line
+STRIPS_PER_SPACING = 32
+
+
+def _densest_strip(d: np.ndarray, spacing: float) -> float:
+    """The middle of the strip holding most of ``d`` (within a quarter spacing of
+    0), each strip counted with its two neighbours' halves."""
+    width = spacing / STRIPS_PER_SPACING
+    n = STRIPS_PER_SPACING // 2
+    counts = np.bincount(
+        np.clip(((d + spacing / 4) / width).astype(np.int64), 0, n - 1), minlength=n
+    ).astype(float)
+    smooth = np.convolve(counts, [0.5, 1.0, 0.5], mode="same")
+    return float(-spacing / 4 + (np.argmax(smooth) + 0.5) * width)
 
 
 def carries_crop(counts: np.ndarray) -> np.ndarray:

@@ -168,3 +168,46 @@ def test_where_the_reaches_cannot_tell_up_the_rows_do():
         assert plane.normal[2] > 0.99
         assert abs(rs.spacing - 0.5) < 0.01 and len(rs.offsets) == 5
     assert wrong >= 1  # the reaches alone turned some of these upside down
+
+
+def _seedling_rows_with_weeds(rng, weeds_side_of_row1: int):
+    """Four rows 1.2 m apart of 26 seedlings each (20 points within 1 cm of their
+    row), and 800 weed points between 5 and 28 cm to one side of row 1."""
+    row_y = np.array([0.0, 1.2, 2.4, 3.6])
+    pts = []
+    for y in row_y:
+        x = np.repeat(np.linspace(0.0, 4.0, 26), 20)
+        pts.append(np.column_stack([x, y + rng.normal(0, 0.01, x.size)]))
+    w = rng.uniform(0.05, 0.28, 800) * weeds_side_of_row1
+    pts.append(np.column_stack([rng.uniform(0, 4, w.size), row_y[1] + w]))
+    return np.concatenate(pts), row_y
+
+
+def test_a_rows_line_is_its_plants_strip_not_the_weeds_beside_it():
+    """Weeds between the rows outweigh a row of seedlings (800 points beside 520):
+    the middle of all the points near the row lay 7 cm off it, toward the weeds
+    (development ToF 59: 22 cm, and a whole row of 5 cm seedlings lost). Its
+    densest strip is its plants', and the line is placed there."""
+    rng = np.random.default_rng(5)
+    for side in (-1, 1):
+        uv, row_y = _seedling_rows_with_weeds(rng, side)
+        rs = rows.find_rows(uv, (1.0, 1.4))
+        assert rs is not None and len(rs.offsets) == 4
+        n = np.array([np.cos(rs.angle_rad), np.sin(rs.angle_rad)])
+        assert abs(abs(n[1]) - 1) < 1e-3
+        lines = np.sort(rs.offsets * np.sign(n[1]))
+        assert np.all(np.abs(lines - row_y) < 0.015)
+
+
+def test_a_comb_found_on_part_of_the_crop_places_its_rows_on_all_of_it():
+    """A cut over a sloped plane keeps few of a low row's seedlings: the comb found
+    on that part is placed on all the crop, where the row's plants stand."""
+    rng = np.random.default_rng(6)
+    uv, row_y = _seedling_rows_with_weeds(rng, -1)
+    on_row1 = (np.abs(uv[:, 1] - row_y[1]) < 0.04) & (uv[:, 1] > -1)
+    part = ~on_row1 | (rng.random(len(uv)) < 0.04)  # the cut kept 4 % of row 1
+    rs = rows.find_rows(uv[part], (1.0, 1.4), uv_count=uv)
+    assert rs is not None and len(rs.offsets) == 4
+    n = np.array([np.cos(rs.angle_rad), np.sin(rs.angle_rad)])
+    lines = np.sort(rs.offsets * np.sign(n[1]))
+    assert np.all(np.abs(lines - row_y) < 0.015)
