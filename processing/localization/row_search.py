@@ -213,7 +213,11 @@ def rows_over(plane: ground.Plane, sample: np.ndarray, cfg: LocateConfig):
     if len(same) > 1:
         union = np.logical_or.reduce(same)
         recount = rows.find_rows(
-            uv_all[keep], s_range, uv_count=uv_all[union], angle=rs.angle_rad
+            uv_all[keep],
+            s_range,
+            uv_count=uv_all[union],
+            angle=rs.angle_rad,
+            place_on_count=True,
         )
         if not _no_rows(recount) and len(recount.offsets) > len(rs.offsets):
             rs = recount

@@ -160,12 +160,15 @@ def find_rows(
     spacing_range: tuple[float, float],
     uv_count: np.ndarray | None = None,
     angle: float | None = None,
+    place_on_count: bool = False,
 ) -> RowSet | None:
     """Find evenly spaced parallel rows in crop points ``uv`` (plane coordinates).
 
     spacing_range bounds the row spacing in cloud units; ``angle`` (of the rows'
-    normal), when given, is searched about only. Returns None when the points show
-    no row structure.
+    normal), when given, is searched about only. The lines are kept where
+    ``uv_count`` (all the crop, when ``uv`` is a part of it) carries crop, and
+    placed on ``uv``, or on ``uv_count`` with ``place_on_count``. Returns None when
+    the points show no row structure.
     """
     centre = np.median(uv, axis=0)
     uv = uv - centre
@@ -215,15 +218,20 @@ def find_rows(
         phase *= 2
     m = np.arange(np.floor(r.min() / spacing) - 1, np.ceil(r.max() / spacing) + 2)
     lines = (phase + m) * spacing
-    # keep lines with real crop along them and refine each one's offset, both on
-    # all the crop when the comb was found on a part of it (a cut over a sloped
-    # plane holds few of a low row's seedlings, and its weeds place the line)
+    # keep lines with real crop along them (judged on all the crop, when the comb
+    # was found on a part of it) and refine each one's offset: on the part that
+    # combs more clearly (low down, where the stalks stand apart, or the tops), or
+    # on all of a crop whose cuts comb alike (a cut over a sloped plane holds few
+    # of a low row's seedlings, and weeds beside them place its line)
+    d_fit = r[:, None] - lines[None, :]
     if uv_count is not None:
         uc = uv_count - centre
         r = uc[:, 0] * np.cos(angle) + uc[:, 1] * np.sin(angle)
     d = r[:, None] - lines[None, :]
     near = np.abs(d) < spacing / 4
     counts = near.sum(axis=0).astype(float)
+    if place_on_count:
+        d_fit = d
     if counts.max() <= 0:
         return None
     keep = carries_crop(counts)
@@ -233,7 +241,7 @@ def find_rows(
         # the row's own line: the middle of the comb's points close to its densest
         # strip (weeds between the rows outweigh a seedling row's few points, and
         # the middle of them all can lie off the row)
-        dj = d[near[:, j], j]
+        dj = d_fit[np.abs(d_fit[:, j]) < spacing / 4, j]
         c = _densest_strip(dj, spacing) if len(dj) else 0.0
         dj = dj[np.abs(dj - c) < spacing / 8]
         offsets.append(lines[j] + (float(np.median(dj)) if len(dj) else c))

@@ -199,14 +199,15 @@ def test_a_rows_line_is_its_plants_strip_not_the_weeds_beside_it():
         assert np.all(np.abs(lines - row_y) < 0.015)
 
 
-def test_a_comb_found_on_part_of_the_crop_places_its_rows_on_all_of_it():
+def test_a_comb_found_on_one_cut_places_its_rows_on_all_the_cuts():
     """A cut over a sloped plane keeps few of a low row's seedlings: the comb found
-    on that part is placed on all the crop, where the row's plants stand."""
+    on that cut is placed on all the cuts that comb alike, where the row's plants
+    stand."""
     rng = np.random.default_rng(6)
     uv, row_y = _seedling_rows_with_weeds(rng, -1)
     on_row1 = (np.abs(uv[:, 1] - row_y[1]) < 0.04) & (uv[:, 1] > -1)
     part = ~on_row1 | (rng.random(len(uv)) < 0.04)  # the cut kept 4 % of row 1
-    rs = rows.find_rows(uv[part], (1.0, 1.4), uv_count=uv)
+    rs = rows.find_rows(uv[part], (1.0, 1.4), uv_count=uv, place_on_count=True)
     assert rs is not None and len(rs.offsets) == 4
     n = np.array([np.cos(rs.angle_rad), np.sin(rs.angle_rad)])
     lines = np.sort(rs.offsets * np.sign(n[1]))
