@@ -10,6 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 MAX_LEAN = np.tan(np.radians(25.0))
+# A standing stalk leans under 15 degrees (lodging is scored from 30): an axis
+# leaning more that carries the base far from its votes' peak follows a leaf
+STANDING_LEAN = np.tan(np.radians(15.0))
 # a quarter of the height climbed: two or three internodes of a maize plant
 GAP_SHARE = 0.25
 GAP_POINTS = 5.0  # points strewn evenly leave a gap five spacings long once in 150
@@ -100,6 +103,22 @@ def _fit_axis(
     return ax, ay, bx, by, len(sel)
 
 
+def _axis_miss(
+    ax: float, ay: float, bx: float, by: float, x: float, y: float, z_cap: float
+) -> float:
+    """How far the axis passes from (x, y), the votes' peak, at its closest within
+    the votes' window: a leaning stalk's base stands off its peak by its lean times
+    the height its points were seen at, but it passes through the peak; a
+    neighbour's stalk does not."""
+    bb = bx * bx + by * by
+    z = (
+        0.0
+        if bb == 0
+        else float(np.clip(((x - ax) * bx + (y - ay) * by) / bb, 0, z_cap))
+    )
+    return float(np.hypot(ax + bx * z - x, ay + by * z - y))
+
+
 def _drop_floating(zs: np.ndarray, gap_m: float) -> np.ndarray:
     """Drop small clusters above a wide gap (floating blobs over a plant)."""
     while len(zs) > 10:
@@ -150,7 +169,11 @@ def measure_stem(
     if refine and len(p):
         r0 = max(1.2 * stalk_diameter_m, 0.03)
         ax, ay, bx, by, n_axis = _fit_axis(p, x, y, z_cap_m, (r0 * 1.6, r0, 0.7 * r0))
-        if np.hypot(ax - x, ay - y) > search_m * 0.6:  # ran off to a neighbour
+        off = np.hypot(ax - x, ay - y) > search_m * 0.6
+        if _axis_miss(ax, ay, bx, by, x, y, z_cap_m) > search_m * 0.6 or (
+            off and np.hypot(bx, by) > STANDING_LEAN
+        ):
+            # ran off to a neighbour, or along a leaf rising from the stalk
             ax, ay, bx, by = x, y, 0.0, 0.0
     else:
         ax, ay, bx, by, n_axis = x, y, 0.0, 0.0, 0

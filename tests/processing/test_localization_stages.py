@@ -305,6 +305,38 @@ def test_stem_base_from_a_leaning_stalk():
     assert abs(s.height_m - 0.6) < 0.02 or s.height_m <= 0.6
 
 
+def test_a_stalk_leaning_far_in_close_seeds_keeps_its_base():
+    """Seeds 10 cm apart, a stalk leaning 14 degrees seen from 15 to 45 cm (an SfM
+    cloud loses it near the soil): its votes peak 7.5 cm from its base, past the
+    2.4 cm within which a fitted base was trusted, and the peak itself stood as the
+    base (development SfM 67: stems 1.9 cm off, 77 % found). The axis passes
+    through the peak, so the base stands; a neighbour 10 cm along the row, seen
+    upright, is not taken for it."""
+    lean = (0.21, 0.14)  # 14 degrees
+    pts = _stalk(2.0, 1.0, n=600, h=0.45, lean=lean)
+    pts = pts[pts[:, 2] > 0.15]
+    neighbour = _stalk(2.1, 1.0, n=300, h=0.45)
+    pp = stems.PlantPoints(np.vstack([pts, neighbour]))
+    peak = (2.0 + 0.3 * lean[0], 1.0 + 0.3 * lean[1])
+    s = stems.measure_stem(pp, *peak, 0.02, 0.45, (0.02, 0.1), True, 0.04, 0.04)
+    # the axis is fitted in an upright cylinder about the peak, which the stalk's
+    # ends leave: the lean is read a little short, the base 1.5 cm off, not 7.6
+    assert np.hypot(s.x_m - 2.0, s.y_m - 1.0) < 0.02
+    assert s.lean_xy[0] > 0.5 * lean[0] and s.lean_xy[1] > 0.5 * lean[1]
+
+
+def test_seedlings_whose_leaves_rise_along_the_row_keep_their_bases():
+    """12-18 cm seedlings, leaves rising steeply along the row, their stalks a few
+    points each (development family seed 39, SfM-like): a line fitted through a
+    seedling's points follows a leaf and leans 15-30 degrees, more than a standing
+    stalk does. Such a base far from its votes' peak is not trusted (with every
+    axis that passes through its peak trusted, stems 2.4 cm off, 82 % found)."""
+    spec, sc = _family_cloud(39, "sfm", 600_000)
+    assert spec.height_m[1] < 0.2 and spec.leaf_azimuth == "along"
+    score = _score(_locate_with_planter(sc, spec), sc, spec)
+    assert score.stem_error_mean_cm < 1.5 and score.found >= 0.85
+
+
 def test_a_sparse_tall_stalk_is_followed_to_its_top():
     """A 1.8 m stalk seen as a few points a decimetre (a sparse cloud of tall
     maize), with gaps of 25 cm where leaves hide it and a whorl at its top: the
