@@ -223,15 +223,16 @@ def find_rows(
     # combs more clearly (low down, where the stalks stand apart, or the tops), or
     # on all of a crop whose cuts comb alike (a cut over a sloped plane holds few
     # of a low row's seedlings, and weeds beside them place its line)
-    d_fit = r[:, None] - lines[None, :]
+    r_fit = r
     if uv_count is not None:
         uc = uv_count - centre
         r = uc[:, 0] * np.cos(angle) + uc[:, 1] * np.sin(angle)
     d = r[:, None] - lines[None, :]
     near = np.abs(d) < spacing / 4
     counts = near.sum(axis=0).astype(float)
-    if place_on_count:
-        d_fit = d
+    # one distance table where the lines are placed on the points they are judged on
+    same = uv_count is None or place_on_count
+    d_fit = d if same else r_fit[:, None] - lines[None, :]
     if counts.max() <= 0:
         return None
     keep = carries_crop(counts)

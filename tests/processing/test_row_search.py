@@ -205,7 +205,7 @@ def test_a_comb_found_on_one_cut_places_its_rows_on_all_the_cuts():
     stand."""
     rng = np.random.default_rng(6)
     uv, row_y = _seedling_rows_with_weeds(rng, -1)
-    on_row1 = (np.abs(uv[:, 1] - row_y[1]) < 0.04) & (uv[:, 1] > -1)
+    on_row1 = np.abs(uv[:, 1] - row_y[1]) < 0.04
     part = ~on_row1 | (rng.random(len(uv)) < 0.04)  # the cut kept 4 % of row 1
     rs = rows.find_rows(uv[part], (1.0, 1.4), uv_count=uv, place_on_count=True)
     assert rs is not None and len(rs.offsets) == 4
