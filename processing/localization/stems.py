@@ -27,6 +27,9 @@ class Stem:
     base_points: int  # points near the soil along the axis (stem evidence)
     axis_points: int
     continuity: float  # share of height levels, soil to its top, with stalk points
+    # the third-highest point over its base, within the continuity's disc: how high
+    # anything stands in its column, a leaf over it or its stalk beyond a gap
+    column_top_m: float = 0.0
 
 
 class PlantPoints:
@@ -188,6 +191,7 @@ def measure_stem(
         if with_height
         else z_cap_m
     )
+    column = p[d < max(stalk_diameter_m, 0.02), 2]
     return Stem(
         ax,
         ay,
@@ -195,7 +199,8 @@ def measure_stem(
         top,
         base,
         n_axis,
-        _continuity(p[d < max(stalk_diameter_m, 0.02), 2], lo, min(top, z_cap_m)),
+        _continuity(column, lo, min(top, z_cap_m)),
+        float(np.partition(column, -3)[-3]) if len(column) >= 3 else 0.0,
     )
 
 

@@ -21,6 +21,13 @@ STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
 TOL_SIGMAS = 4.0
 MIN_STRONG = 8  # fewer strong plants than this read no spread
 WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no plant
+# A maize plant a tenth the height of the field's sure plants is four leaf stages or
+# more behind them (V2 at 5-8 cm beside V6 at 40-60 cm): it came up weeks late and is
+# no more than a weed to the crop. A "plant" whose column holds nothing that high
+# beside a tall crop is what lies on the soil (a leaf's tip, a clod): it rises a
+# level or two, so it is full by itself and votes as a stalk's base does where the
+# stalks hide. A plant whose stalk the track lost still stands in its column
+SHORT = 0.1
 
 
 def validate_stems(
@@ -30,6 +37,7 @@ def validate_stems(
     seed_spacing_m: float,
     row_tolerance_m: float,
     soft: tuple[str, ...] = (),
+    height_from_m: float = 0.0,
 ):
     """Which detections are plants, why the others were rejected, and how many of
     the ``soft`` rules each fails: those do not reject (evidence against a
@@ -49,6 +57,11 @@ def validate_stems(
     own_sigma = lateral_sigma(own[strong], float(np.max(own[strong])))
     weak = votes < WEAK * ref
     leafy = dominated(xy, votes, 0.75 * seed_spacing_m)
+    # over the soil: measured from ``height_from_m`` up where the stalks show from there
+    heights = height_from_m + np.array([s.height_m for s in stems])
+    column = np.maximum(
+        heights, height_from_m + np.array([s.column_top_m for s in stems])
+    )
     stalk_at = 0.6 * float(np.median(cont[strong]))
     rules = {
         # too few votes to be any plant of this field
@@ -74,6 +87,8 @@ def validate_stems(
         # (closer than 3/4 of a seed spacing: one gap in five at a planter's
         # spacing CV of 0.3; farther, the row prior weighs the gap by itself)
         "leaf_of_neighbour": leafy,
+        # far shorter than the field's sure plants: no plant a survey maps
+        "short": column < SHORT * float(np.median(heights[strong])),
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}

@@ -85,7 +85,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         kept, supp, tol = _extract(cands, row_y, cfg)
     with timer.stage("stems"):
         measured, votes, ok, reasons, doubles = _measure(
-            kept, supp, seen, z_cap, row_y, cfg
+            kept, supp, seen, z_cap, row_y, cfg, z0
         )
         measured = [_lowered(m, z0) for m in measured]
     with timer.stage("output"):
@@ -192,9 +192,16 @@ def _stem_measurer(sl: ff.Soil, z_cap: float, cfg: LocateConfig):
 
 
 def _measure(
-    kept, supp, sl: ff.Soil, z_cap: float, row_y: np.ndarray, cfg: LocateConfig
+    kept,
+    supp,
+    sl: ff.Soil,
+    z_cap: float,
+    row_y: np.ndarray,
+    cfg: LocateConfig,
+    z0: float = 0.0,
 ):
-    """Measure each peak's stem, judge it, merge doubles; flag probable doubles."""
+    """Measure each peak's stem, judge it, merge doubles; flag probable doubles.
+    ``sl``'s heights are from ``z0`` over the soil up."""
     measure = _stem_measurer(sl, z_cap, cfg)
     votes = np.array([c.votes for c in kept])
     weak = votes < validate.WEAK * np.percentile(votes, 90)
@@ -216,6 +223,7 @@ def _measure(
             cfg.seed_spacing_m,
             cfg.row_tolerance_m,
             _soft_rules(sl, cfg),
+            z0,
         )
     xy_stem = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)

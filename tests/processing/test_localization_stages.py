@@ -806,3 +806,43 @@ def test_a_stalk_seen_in_patches_is_judged_against_the_fields_leaves():
     assert patchy.all() and not leaves.any()
     patchy, leaves = judge(leaf_cont=0.5)
     assert not patchy.any() and not leaves.any()
+
+
+def test_a_column_that_rises_a_level_or_two_beside_a_tall_crop_is_no_plant():
+    """Plants 1 m tall 0.15 m apart, and in a gap a strong peak whose column holds
+    nothing over 3 cm (a leaf's tip on the soil, votes as a hidden stalk's base):
+    rejected as short. A plant whose stalk the track lost at 2 cm, with its stalk
+    standing in its column beyond the gap, is kept; so is the same short column
+    where the votes were read from 0.6 m up (it stands that high at least)."""
+    from processing.localization import validate
+    from processing.localization.stems import Stem
+
+    def judge(column_top_m: float, height_from_m: float = 0.0):
+        st = [Stem(0.15 * i, 0.0, (0.0, 0.0), 1.0, 20, 10, 0.6, 1.0) for i in range(12)]
+        st.append(
+            Stem(0.15 * 12 + 0.02, 0.0, (0.0, 0.0), 0.02, 20, 10, 1.0, column_top_m)
+        )
+        votes = np.array([100.0] * 12 + [80.0])
+        ok, reasons, _ = validate.validate_stems(
+            st, votes, np.array([0.0]), 0.15, 0.05, height_from_m=height_from_m
+        )
+        return ok, reasons
+
+    ok, reasons = judge(column_top_m=0.03)
+    assert ok[:12].all() and not ok[12] and reasons["short"] == 1
+    ok, reasons = judge(column_top_m=0.8)
+    assert ok.all() and reasons["short"] == 0
+    ok, reasons = judge(column_top_m=0.03, height_from_m=0.6)
+    assert ok.all()
+
+
+def test_leaf_tips_on_the_soil_in_a_tall_crops_gaps_are_no_plants():
+    """Development SfM 57: 1.1 m maize in 0.78 m rows, its stalks a tenth of the
+    cloud, leaves 0.8 m long whose drooped tips rest on the next row's soil. In its
+    gaps those tips make peaks as strong as the hidden stalks' (a column 2-4 cm high
+    is full, and low levels weigh most): 11 of 50 plants were such peaks."""
+    spec, sc = _family_cloud(57, "sfm", 600_000)
+    pm = _locate_with_planter(sc, spec)
+    score = _score(pm, sc, spec)
+    assert pm.stats["rejected"]["short"] >= 5
+    assert score.precision >= 0.92 and score.found >= 0.85
