@@ -184,14 +184,14 @@ def measure_stem(
         return Stem(x, y, (0.0, 0.0), 0.0, 0, 0, 0.0)
     d = np.hypot(p[:, 0] - (ax + bx * p[:, 2]), p[:, 1] - (ay + by * p[:, 2]))
     lo, hi = base_band_m
-    low = (p[:, 2] > lo) & (p[:, 2] < hi)
-    base = int(np.count_nonzero((d < max(stalk_diameter_m, 0.02)) & low))
+    in_disc = d < max(stalk_diameter_m, 0.02)  # the stalk's column about its axis
+    column = p[in_disc, 2]
+    base = int(np.count_nonzero((column > lo) & (column < hi)))
     top = (
         _track_top(wide, ax, ay, bx, by, z_cap_m, height_radius_m, canopy_m)
         if with_height
         else z_cap_m
     )
-    column = p[d < max(stalk_diameter_m, 0.02), 2]
     return Stem(
         ax,
         ay,

@@ -58,10 +58,9 @@ def validate_stems(
     weak = votes < WEAK * ref
     leafy = dominated(xy, votes, 0.75 * seed_spacing_m)
     # over the soil: measured from ``height_from_m`` up where the stalks show from there
-    heights = height_from_m + np.array([s.height_m for s in stems])
-    column = np.maximum(
-        heights, height_from_m + np.array([s.column_top_m for s in stems])
-    )
+    tops = np.array([[s.height_m, s.column_top_m] for s in stems])
+    heights = height_from_m + tops[:, 0]
+    column = height_from_m + tops.max(axis=1)
     stalk_at = 0.6 * float(np.median(cont[strong]))
     rules = {
         # too few votes to be any plant of this field
