@@ -188,7 +188,9 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
     date. Missing after its last find is "lost" when a cloud shows the place empty
     on a date after it, or when two maps or more miss it where no cloud shows it
     standing (two misses of one plant are as rare as a map's miss rate squared); a
-    single miss whose cloud cannot tell, or shows the place thin, is "missing"."""
+    single miss whose cloud cannot tell, or shows the place thin, is "missing". A
+    place once read empty stays so: a later cloud reading it full, where no map
+    finds a plant, is the neighbours' leaves."""
     hull = [_extent(xy, m.row, spacing) for xy, m in zip(placed, maps)]
     n = len(maps)
     drift = _drifts(tracks, n)
@@ -208,9 +210,16 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
                 j = last if k > last else first
                 place = np.asarray(tr.found[j][:2])
                 looks[k] = _vegetation(maps[k], motions[k], place, drift[j, k])
-        # the last date it stood there: found, or seen standing in a cloud
-        up = [k for k, v in looks.items() if v is Seen.STANDING]
-        last_seen = max([last] + up)
+        # the last date it stood there: found, or seen standing in a cloud before
+        # any cloud showed the place empty. A plant cut or broken off does not
+        # grow back; a place that reads empty and then full without a find is
+        # the neighbours' leaves closing over the gap
+        last_seen = last
+        for k in sorted(k for k in looks if k > last):
+            if looks[k] is Seen.EMPTY:
+                break
+            if looks[k] is Seen.STANDING:
+                last_seen = k
         after = [looks[k] for k in looks if k > last_seen]
         # gone: a cloud shows the place empty, or two maps miss it where neither
         # cloud shows it standing (a thin place says no more for the plant than a
@@ -226,10 +235,14 @@ def _stories(maps, placed, motions, tracks, spacing) -> dict:
         ]
         late = len(before) >= 2 or Seen.EMPTY in before or Seen.THIN in before
         for k, v in looks.items():
-            if v is Seen.STANDING or first < k < last_seen:
-                s = "missed"  # standing there: the map missed it
-            elif k < first:
-                s = "not_emerged" if late else "missing"
+            if k < first:
+                s = (
+                    "missed"  # standing there: the map missed it
+                    if v is Seen.STANDING
+                    else ("not_emerged" if late else "missing")
+                )
+            elif k <= last_seen:
+                s = "missed"
             else:
                 s = "lost" if gone else "missing"
             status[tr.season_id, k] = s

@@ -359,6 +359,19 @@ def test_two_misses_no_cloud_shows_standing_are_a_loss():
     assert _gone_after(3, {3: E})[3] == "lost"
     assert _gone_after(2, {2: T, 3: S})[2:] == ["missed", "missed"]
     assert _gone_after(2, {2: S, 3: T})[2:] == ["missed", "missing"]
+    assert _gone_after(3, {3: S})[3] == "missed"
+
+
+def test_a_place_that_read_empty_is_no_plant_when_leaves_close_over_it():
+    """A plant cut off does not grow back: once a cloud shows its place empty, a
+    later cloud reading it full (the neighbours' leaves closing over the gap, no
+    map finding a plant there) keeps it lost. Before an empty look, a full one is
+    still the map's miss."""
+    E, S, T = Seen.EMPTY, Seen.STANDING, Seen.THIN
+    assert _gone_after(2, {2: E, 3: S})[2:] == ["lost", "lost"]
+    assert _gone_after(1, {1: E, 2: E, 3: S})[1:] == ["lost", "lost", "lost"]
+    assert _gone_after(1, {1: S, 2: E, 3: S})[1:] == ["missed", "lost", "lost"]
+    assert _gone_after(1, {1: T, 2: S, 3: T})[1:] == ["missed", "missed", "missing"]
 
 
 def test_growth_rate_is_measured(season):
