@@ -33,9 +33,10 @@ def add_parser(sub) -> None:
 
 def cmd_season(args, user_error) -> int:
 
-    from processing.season import follow, summary
+    from processing.season import follow
     from processing.season_io import read_maps
     from processing.season_outputs import write_season
+    from processing.season_summary import summary
 
     if len(args.maps) < 2:
         raise user_error("a season needs the maps of at least two dates")

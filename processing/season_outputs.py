@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from processing.atomic import atomic_path, write_text
-from processing.season import Season, growth_rate_cm_per_day, late, lost, summary
+from processing.season import Season
+from processing.season_summary import growth_rate_cm_per_day, late, lost, summary
 
 
 def _lat_lon(xy: np.ndarray, origin):
