@@ -115,6 +115,16 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
             "drops its seeds within 2-3 cm: some may be leaves or leaning tops "
             "taken for stems"
         )
+    across = pm.stats.get("stems_across_rows") or {}
+    placed = across.get("placed", 0) / max(across.get("stems", 0), 1)
+    out["placed_share"] = round(placed, 4)
+    if placed > SCATTER_SHARE_WARN:
+        w.append(
+            f"{100 * placed:.0f} % of the stems were measured off their row's line "
+            f"(by {across['wide_sd_cm']:.1f} cm, where the others stand within "
+            f"{across['core_sd_cm']:.1f} cm) with no stalk seen from the soil up, "
+            "and were placed toward the line: some may be leaves taken for stems"
+        )
     return out
 
 

@@ -247,7 +247,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         ok = np.ones(len(measured), bool)
         doubles = np.zeros(len(measured), bool)
     with timer.stage("output"):
-        plants, row_summaries = mo.plant_records(
+        plants, row_summaries, across = mo.plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
         )
         labels = _labels(len(cloud), plants, measured, members, frame, sl)
@@ -269,6 +269,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "after_radius_filter": len(kept),
         "rejected": {"not_on_the_soil": rejected, **dropped},
         "stems_resolved": not unresolved,
+        "stems_across_rows": across,
         "canopy_height_p95_m": round(sl.canopy_m, 4),
         "segmented_points": int((labels >= 0).sum()),
         "height_m": mo.describe(np.array([q.height_m for q in plants])),

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from processing.localization import rowdp
+from processing.localization import lateral, rowdp
 from processing.localization.config import LocateConfig
 from processing.localization.field_frame import Soil, units_note
 from processing.plants import Frame, PlantDetection, PlantMap, RowSummary
@@ -29,13 +29,19 @@ def plant_map(plants, rows_, frame, rot, rs, upm, cfg, stats, canopy, extent, **
 
 
 def plant_records(measured, votes, ok, doubles, sl: Soil, frame: Frame, row_y, cfg):
-    """Plants in the input frame, ordered by row then along it; the rows' summaries."""
+    """Plants in the input frame, ordered by row then along it; the rows' summaries;
+    what the stems' places across their rows read (``lateral.onto_rows``, with the
+    planter's prior: ``cfg.row_prior``)."""
     sel = np.flatnonzero(ok)
     aligned = np.array([[measured[i].x_m, measured[i].y_m] for i in sel]).reshape(-1, 2)
+    row_of = rowdp.nearest_row(aligned[:, 1], row_y)
+    across = {}
+    if cfg.row_prior:
+        cont = np.array([measured[i].continuity for i in sel])
+        aligned, across = lateral.onto_rows(aligned, row_of, row_y, cont)
     base_in = frame.to_input(
         np.column_stack([aligned, sl.ground_z(aligned[:, 0], aligned[:, 1])])
     )
-    row_of = rowdp.nearest_row(aligned[:, 1], row_y)
     order = np.lexsort((aligned[:, 0], row_of))
     med = float(np.median(votes))
     plants = tuple(
@@ -54,7 +60,7 @@ def plant_records(measured, votes, ok, doubles, sl: Soil, frame: Frame, row_y, c
     rows_out = row_summaries(
         row_y, aligned[order], row_of[order], doubles[sel][order], cfg
     )
-    return plants, rows_out
+    return plants, rows_out, across
 
 
 def describe(v: np.ndarray) -> dict:

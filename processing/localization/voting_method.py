@@ -89,7 +89,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         )
         measured = [_lowered(m, z0) for m in measured]
     with timer.stage("output"):
-        plants, row_list = mo.plant_records(
+        plants, row_list, across = mo.plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
         )
         canopy, extent = mo.canopy_raster(al, sl.plant_mask)
@@ -119,6 +119,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "votes_from_m": round(z0, 4),
         "canopy_height_p95_m": round(sl.canopy_m, 4),
         "candidates": len(cands),
+        "stems_across_rows": across,
         "rejected": reasons,
         "height_m": mo.describe(np.array([p.height_m for p in plants])),
         "timings_s": timer.timings,

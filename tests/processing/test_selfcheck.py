@@ -84,6 +84,24 @@ def test_warns_on_plants_scattered_about_their_row(good_map):
     assert c["warnings"] == [] and c["scattered_share"] < 0.05, c
 
 
+def test_warns_where_many_stems_were_placed_by_their_row_line(good_map):
+    """The map says (stats "stems_across_rows", lateral.onto_rows) that a third of
+    its stems were measured off their row's line with no stalk seen from the soil
+    up and placed toward it: the self-check says so; the good map's own reading
+    places under a fifth and stays quiet."""
+    pm, s = good_map
+    own = pm.stats["stems_across_rows"]
+    assert own["stems"] == len(pm.plants)
+    assert check(pm, *_planter(s))["placed_share"] <= 0.2
+    n = len(pm.plants)
+    said = dict(own, placed=n // 3 + 1, core_sd_cm=1.1, wide_sd_cm=4.6)
+    c = check(replace(pm, stats={**pm.stats, "stems_across_rows": said}), *_planter(s))
+    assert any("placed toward the line" in w for w in c["warnings"]), c
+    assert any(
+        "by 4.6 cm, where the others stand within 1.1 cm" in w for w in c["warnings"]
+    )
+
+
 def _planter(s):
     return s.seed_spacing_m, s.row_spacing_m
 

@@ -1,0 +1,73 @@
+"""The stems' places across their rows (processing/localization/lateral.py)."""
+
+import numpy as np
+import pytest
+
+from processing.localization import lateral
+
+ROW_Y = np.arange(4) * 0.76
+
+
+def _rows(rng, n_per_row=30, planter_sd_m=0.012, slope=0.0):
+    rows = np.repeat(np.arange(4), n_per_row)
+    x = np.tile(np.arange(n_per_row) * 0.15, 4)
+    true_y = ROW_Y[rows] + slope * x + rng.normal(0, planter_sd_m, len(x))
+    return rows, x, true_y
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_misplaced_stems_come_back_toward_their_row_line(seed):
+    """40 % of the stems measured 5 cm off at random (their stalks unseen): the
+    stems end closer to the truth than measured, by over half on average, and the
+    ones whose stalk column was seen whole stay where they were measured."""
+    rng = np.random.default_rng(seed)
+    rows, x, true_y = _rows(rng, slope=0.02)  # rows a little off the comb's angle
+    bad = rng.random(len(x)) < 0.4
+    measured = true_y + np.where(bad, rng.normal(0, 0.05, len(x)), 0.0)
+    whole = ~bad & (rng.random(len(x)) < 0.5)
+    cont = np.where(whole, 1.0, np.where(bad, 0.5, 0.7))
+    new, info = lateral.onto_rows(np.column_stack([x, measured]), rows, ROW_Y, cont)
+    before = np.abs(measured - true_y).mean()
+    after = np.abs(new[:, 1] - true_y).mean()
+    assert after < 0.5 * before, (before, after, info)
+    assert np.array_equal(new[whole, 1], measured[whole])
+    assert np.array_equal(new[:, 0], x)  # along the rows nothing moves
+    assert info["wide_sd_cm"] > 3 * info["core_sd_cm"]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_field_of_one_width_is_left_alone(seed):
+    """Stems measured where they stand, scattered only by the planter (2 cm): one
+    width explains them, and no stem moves."""
+    rng = np.random.default_rng(100 + seed)
+    rows, x, true_y = _rows(rng, planter_sd_m=0.02)
+    xy = np.column_stack([x, true_y])
+    new, info = lateral.onto_rows(xy, rows, ROW_Y, np.full(len(x), 0.5))
+    assert info["moved"] == 0
+    assert np.array_equal(new, xy)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_stems_thrown_wide_by_the_planter_stay_where_measured(seed):
+    """A third of the seeds fell 4 cm about the line (a sloppy planter), their
+    stalks seen as well as the others': two widths, but the wide stems are no
+    worse measured, so none moves."""
+    rng = np.random.default_rng(200 + seed)
+    rows, x, true_y = _rows(rng, planter_sd_m=0.008)
+    thrown = rng.random(len(x)) < 0.33
+    true_y = true_y + np.where(thrown, rng.normal(0, 0.04, len(x)), 0.0)
+    cont = rng.choice([0.6, 0.7, 0.8, 0.9], len(x))
+    xy = np.column_stack([x, true_y])
+    new, info = lateral.onto_rows(xy, rows, ROW_Y, cont)
+    assert info["moved"] == 0, info
+    assert np.array_equal(new, xy)
+
+
+def test_too_few_stems_fix_no_widths():
+    rng = np.random.default_rng(7)
+    rows, x, true_y = _rows(rng, n_per_row=5)
+    measured = true_y + rng.normal(0, 0.05, len(x)) * (rng.random(len(x)) < 0.5)
+    xy = np.column_stack([x, measured])
+    new, info = lateral.onto_rows(xy, rows, ROW_Y, np.zeros(len(x)))
+    assert len(x) < lateral.MIN_STEMS and info["moved"] == 0
+    assert np.array_equal(new, xy)
