@@ -115,6 +115,9 @@ def check(pm: PlantMap, seed_spacing_m: float, row_spacing_m: float) -> dict:
             "drops its seeds within 2-3 cm: some may be leaves or leaning tops "
             "taken for stems"
         )
+    # the stems the map placed by their row's line more than by the cloud
+    # (lateral.onto_rows): past the same fifth as the scattered ones, the map's
+    # positions there are the planter's, and such stems are often leaves
     across = pm.stats.get("stems_across_rows") or {}
     placed = across.get("placed", 0) / max(across.get("stems", 0), 1)
     out["placed_share"] = round(placed, 4)
