@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from processing.localization import harmonics
 from processing.localization.config import thread_pool
 
 log = logging.getLogger("processing")
@@ -211,6 +212,9 @@ def find_rows(
     f0, contrast = float(local[k]), float(pl[k])
     spacing = 1.0 / f0
     phase = -np.angle(z[k]) / (2 * np.pi)  # rows at r = (phase + m) * spacing
+    # a comb at a harmonic of the rows: only every k-th of its lines combs
+    every, c = harmonics.rows_every(r, phase, spacing, s_hi, ROW_SHARE)
+    spacing, phase = spacing * every, (phase + c) / every
     # rows of alternating density (a planter's passes) make a comb at twice the
     # spacing: where the midlines carry crop like the lines, the rows are twice as dense
     while spacing / 2 >= 1.0 / f_hi and _midlines_full(r, phase, spacing):
