@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import optimize, special
 
+from processing.localization.lateral import MIN_STEMS, two_widths
 from processing.localization.rowdp import from_own_lines, nearest_row
 from processing.localization.stems import Stem
 
@@ -54,7 +55,7 @@ def validate_stems(
     lat = np.abs(xy[:, 1] - row_y_m[row_of])
     sigma = robust_sigma(lat[strong])
     own = from_own_lines(xy, row_of, strong, lat)
-    own_sigma = lateral_sigma(own[strong], float(np.max(own[strong])))
+    own_sigma = _planters_scatter(own[strong])
     weak = votes < WEAK * ref
     leafy = dominated(xy, votes, 0.75 * seed_spacing_m)
     # over the soil: measured from ``height_from_m`` up where the stalks show from there
@@ -189,6 +190,20 @@ def lateral_sigma(res: np.ndarray, span: float, iterations: int = 200) -> float:
         sigma, w = s_new, w_new
         if done:
             break
+    return sigma
+
+
+def _planters_scatter(own: np.ndarray) -> float:
+    """The planter's lateral scatter in the sure plants' distances ``own`` from
+    their rows' own lines: the half-normal part of a mixture with a uniform part
+    (`lateral_sigma`), or, where they are enough to fix two widths, the narrower of
+    two normals if that is narrower still. Among a close-seeded field's sure peaks
+    many are leaves a few centimetres off the line, too many and too close to read
+    as strewn evenly across the band: they widen the half-normal to two to five
+    times the planter's scatter, and make the wide normal."""
+    sigma = lateral_sigma(own, float(np.max(own)))
+    if len(own) >= MIN_STEMS:
+        sigma = min(sigma, float(np.sqrt(two_widths(own)[0])))
     return sigma
 
 

@@ -71,3 +71,18 @@ def test_too_few_stems_fix_no_widths():
     new, info = lateral.onto_rows(xy, rows, ROW_Y, np.zeros(len(x)))
     assert len(x) < lateral.MIN_STEMS and info["moved"] == 0
     assert np.array_equal(new, xy)
+
+
+def test_the_planters_scatter_is_read_under_the_leaves_among_the_sure_plants():
+    """Close seeds: 40 % of the sure peaks are leaves a few centimetres off the
+    line (development SfM 135 and 118 read 3-4 cm for a planter's 0.7-1.4 cm).
+    The narrow width is the planter's; the half-normal-and-uniform read is wider."""
+    from processing.localization import validate
+
+    rng = np.random.default_rng(3)
+    own = np.abs(np.concatenate([rng.normal(0, 0.01, 120), rng.normal(0, 0.05, 80)]))
+    assert validate.lateral_sigma(own, float(own.max())) > 0.015
+    assert abs(validate._planters_scatter(own) - 0.01) < 0.003
+    # too few to fix two widths: the half-normal read stands
+    few = own[::10]
+    assert validate._planters_scatter(few) == validate.lateral_sigma(few, few.max())
