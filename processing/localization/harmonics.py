@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-# the lines between the rows gather their points under this share as closely
-# as the rows' lines do: they are no rows (the same plants draw a grid's two sets of lines; one a fifth as
-# clear is chance, rows.py's `_rows_not_seeds`)
+# the lines between the rows gather their points under this share as closely as
+# the rows' lines do: they are no rows (the same plants draw a grid's two sets of
+# lines; one a fifth as clear is chance, rows.py's `_rows_not_seeds`)
 OTHER_LINES = 0.2
 # a class of lines is judged on three lines or more: a comb needs three rows
 CLASS_LINES = 3
@@ -32,19 +32,20 @@ def rows_every(
 ):
     """(k, c) where the comb's lines at r = (phase + m) * spacing are rows only for
     m = c mod k: the other lines carry ``row_share`` of their crop or more (the
-    lines' median count) but gather it under OTHER_LINES as closely as those
-    lines do (the lines' median); (1, 0) where no such k
-    up to ``s_hi`` / spacing holds. ``r``: the crop's offsets across the rows."""
-    m = np.round(r / spacing - phase).astype(np.int64)
+    lines' median count) but gather it under OTHER_LINES as closely as those lines
+    do (the lines' median); (1, 0) where no such k up to ``s_hi`` / spacing holds.
+    ``r``: the crop's offsets across the rows."""
+    u = r / spacing - phase  # in lines from line 0
+    m = np.round(u).astype(np.int64)
     lo = int(m.min())
     m -= lo
     # how much each line's points gather on it: their phasors' mean along the
     # comb's phase (about 1 for a row's points close about its line; about 0 for
     # weeds spread over the line's width, whatever their clumps)
+    along = np.cos(2 * np.pi * u)
     count = np.bincount(m).astype(float)
-    gather = np.bincount(m, weights=np.cos(2 * np.pi * (r / spacing - phase)))
-    gather = gather / np.maximum(count, 1.0)
-    comb = float(np.cos(2 * np.pi * (r / spacing - phase)).mean())
+    gather = np.bincount(m, weights=along) / np.maximum(count, 1.0)
+    comb = float(along.mean())
     for k in range(2, int(s_hi / spacing) + 1):
         if len(count) < k * CLASS_LINES:
             break

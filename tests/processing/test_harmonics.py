@@ -6,12 +6,15 @@ import numpy as np
 
 from processing.localization import harmonics, rows
 
+ANGLE = 0.4  # of the rows' normal in the plane
+
 
 def _rows_in_weeds(seed: int, spacing=1.15, n_rows=8, band=0.15, weeds=220):
     """Seedling rows (points within a centimetre of their lines) with weeds, each a
     clump of points, spread over the inter-row but for a clean band of ``band``
     on either side of each row (a herbicide band, the cultivator's reach). The
-    band cancels the profile's low harmonics; returns (uv, across, along axes)."""
+    band cancels the profile's low harmonics. Returns the points in the plane,
+    the rows' normal at ANGLE."""
     rng = np.random.default_rng(seed)
     k = rng.integers(0, n_rows, n_rows * 500)
     across = k * spacing + rng.normal(0, 0.01, len(k))
@@ -28,8 +31,7 @@ def _rows_in_weeds(seed: int, spacing=1.15, n_rows=8, band=0.15, weeds=220):
         [across, np.repeat(wy, pts) + rng.normal(0, 0.03, pts.sum())]
     )
     along = np.concatenate([along, np.repeat(wx, pts) + rng.normal(0, 0.03, pts.sum())])
-    a = 0.4
-    c, s = np.cos(a), np.sin(a)
+    c, s = np.cos(ANGLE), np.sin(ANGLE)
     return np.column_stack([across * c - along * s, across * s + along * c])
 
 
@@ -41,8 +43,7 @@ def test_rows_in_a_weedy_inter_row_are_not_read_at_a_harmonic():
 
 
 def _across(uv):
-    a = 0.4
-    return uv @ np.array([np.cos(a), np.sin(a)])
+    return uv @ np.array([np.cos(ANGLE), np.sin(ANGLE)])
 
 
 def test_only_the_lines_on_the_rows_of_a_harmonic_comb_are_rows():
