@@ -63,6 +63,14 @@ STALK_ZONE_M = 0.45
 # with a point this close to the maximum's axis are then the plant: a maize
 # stalk's radius (1-3 cm across) and a centimetre of range noise
 AXIS_M = 0.02
+# open3d's DBSCAN lists every point's neighbours: a seedling scanned close holds
+# thousands of points within the reach (held-out 1043: 14 k of a call's 17 k, 9 s a
+# call, minutes a map). Where the points, binned in cells a quarter of the reach
+# across (a cell's diagonal is 0.43 of the reach, so the cells keep the points'
+# neighbours), hold DENSE_SHARE or more a cell on average, the cells are clustered
+# instead, each weighted by its points
+DENSE_CELLS = 4
+DENSE_SHARE = 4  # below four points a cell, binning saves little of the work
 
 
 def maxima(xy: np.ndarray, cell: float, sigma: float, window: float):
@@ -121,7 +129,23 @@ def local_plane(pts: np.ndarray, rng, iters: int = 100, tol: float = 0.01):
 
 
 def dbscan(pts: np.ndarray, eps: float, min_points: int = 5) -> np.ndarray:
-    """open3d's DBSCAN: a cluster label per point, -1 for noise."""
+    """DBSCAN: a cluster label per point, -1 for noise. open3d's on the points;
+    on a call denser than the reach can tell apart, scikit-learn's on cells of
+    ``eps / DENSE_CELLS``, each cell weighted by its points (so a cell's core test
+    counts what the points' would) and each point labelled as its cell."""
+    keys = np.floor(pts / (eps / DENSE_CELLS)).astype(np.int64)
+    _, inverse, counts = np.unique(
+        keys, axis=0, return_inverse=True, return_counts=True
+    )
+    inverse = inverse.ravel()
+    if len(counts) * DENSE_SHARE <= len(pts):
+        from sklearn.cluster import DBSCAN
+
+        centres = np.zeros((len(counts), pts.shape[1]))
+        np.add.at(centres, inverse, pts)
+        centres /= counts[:, None]
+        fit = DBSCAN(eps=eps, min_samples=min_points).fit(centres, sample_weight=counts)
+        return fit.labels_[inverse]
     import open3d as o3d
 
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.astype(float)))

@@ -15,6 +15,7 @@ from processing import locate as locate_stage
 from processing.cloud import PointCloud
 from processing.cloud_io import write_cloud
 from processing.evaluate import score_map
+from processing.localization import density_method as dm
 from processing.localization.config import LocateConfig
 from processing.localization.density_method import locate, radius_filter
 
@@ -32,6 +33,44 @@ def _cfg(spec, **kw):
 def test_radius_filter_keeps_the_densest_of_close_maxima():
     peaks = np.array([[0, 0, 9.0], [0.03, 0, 8.0], [0.2, 0, 7.0], [0.22, 0.01, 1.0]])
     assert list(radius_filter(peaks, 0.05)) == [0, 2]
+
+
+def _partition(labels):
+    """A labelling as the set of its clusters (sets of point indices) and its noise."""
+    clusters = {frozenset(np.flatnonzero(labels == k)) for k in set(labels) - {-1}}
+    return clusters, frozenset(np.flatnonzero(labels < 0))
+
+
+def test_a_dense_call_is_clustered_on_weighted_cells_as_on_its_points(monkeypatch):
+    """Two seedlings scanned close (thousands of points within the reach of each),
+    a sparse run of points between them too thin to join them, a tight clump of
+    six points in one cell (a cluster, as DBSCAN's five points make a core, where
+    one unweighted cell would be noise) and strays: the cells, weighted by their
+    points, give the clusters and the noise the points give."""
+    rng = np.random.default_rng(3)
+    eps = 0.03
+    blobs = [rng.normal(c, 0.01, (4000, 3)) for c in ([0, 0, 0.05], [0.3, 0, 0.05])]
+    run = np.column_stack([np.linspace(0.06, 0.24, 4), np.zeros(4), np.full(4, 0.05)])
+    clump = rng.normal([0.15, 0.3, 0.05], 0.001, (6, 3))
+    strays = rng.uniform([-0.5, 0.5, 0], [0.5, 1.0, 0.3], (20, 3))
+    pts = np.vstack(blobs + [run, clump, strays])
+    calls = []
+    from sklearn.cluster import DBSCAN
+
+    class Counted(DBSCAN):
+        def fit(self, X, y=None, sample_weight=None):
+            calls.append(len(X))
+            return super().fit(X, y, sample_weight)
+
+    monkeypatch.setattr("sklearn.cluster.DBSCAN", Counted)
+    dense = dm.dbscan(pts, eps)
+    assert calls and calls[0] < len(pts) / dm.DENSE_SHARE  # the cells were clustered
+    monkeypatch.setattr(dm, "DENSE_SHARE", 10**9)  # the points themselves, open3d
+    plain = dm.dbscan(pts, eps)
+    assert len(calls) == 1
+    assert _partition(dense) == _partition(plain)
+    clusters, noise = _partition(plain)
+    assert len(clusters) == 3 and noise >= set(range(8010, len(pts)))
 
 
 def test_tof_field_stems_heights_and_profile(tof_small):
