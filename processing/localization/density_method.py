@@ -133,11 +133,10 @@ def dbscan(pts: np.ndarray, eps: float, min_points: int = 5) -> np.ndarray:
     on a call denser than the reach can tell apart, scikit-learn's on cells of
     ``eps / DENSE_CELLS``, each cell weighted by its points (so a cell's core test
     counts what the points' would) and each point labelled as its cell."""
-    keys = np.floor(pts / (eps / DENSE_CELLS)).astype(np.int64)
-    _, inverse, counts = np.unique(
-        keys, axis=0, return_inverse=True, return_counts=True
-    )
-    inverse = inverse.ravel()
+    from processing.fusion import voxel_keys
+
+    keys = voxel_keys(pts, eps / DENSE_CELLS)
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     if len(counts) * DENSE_SHARE <= len(pts):
         from sklearn.cluster import DBSCAN
 
