@@ -12,7 +12,7 @@ import numpy as np
 from scipy import optimize, special
 
 from processing.localization.lateral import MIN_STEMS, two_widths
-from processing.localization.rowdp import from_own_lines, nearest_row
+from processing.localization.rowdp import RULE_LOG_ODDS, from_own_lines, nearest_row
 from processing.localization.stems import Stem
 
 STRONG = 0.6  # votes above this share of the 90th percentile: surely plants
@@ -238,3 +238,35 @@ def near_row_lines(xy, votes, penalty, row_y, tol: float, cfg):
     if strong.sum() >= MIN_STRONG:
         tol = row_tolerance(res[strong], cfg.row_tolerance_m, tol)
     return res <= tol, tol
+
+
+# the wide width must be twice the narrow one or more to read two kinds of peak: a
+# sample of one normal splits by EM into widths apart by chance, within a factor
+# of two at the 30 candidates MIN_STEMS asks for
+TWO_WIDTHS = 2.0
+
+
+def lateral_evidence(xy, votes, ok, row_y, floor_m: float) -> np.ndarray:
+    """Log-odds for each candidate from its distance to its row's own line. The
+    candidates' distances (``ok`` ones) are read as two zero-mean normals by EM:
+    the planter's narrow scatter (plants) and a wide one (leaves beside their
+    plants, stems misplaced); each candidate gets the log-likelihood ratio of the
+    two at its distance, within a rule's odds (rowdp.RULE_LOG_ODDS) either way.
+    The narrow width is no narrower than the sure plants' own scatter
+    (_planters_scatter) nor than ``floor_m`` (a stalk's width: no stem is placed
+    closer than that); nothing where the two widths are not TWO_WIDTHS apart."""
+    out = np.zeros(len(votes))
+    if ok.sum() < MIN_STEMS:
+        return out
+    row_of = nearest_row(xy[:, 1], row_y)
+    strong = ok & (votes >= STRONG * float(np.percentile(votes[ok], 90)))
+    if strong.sum() < MIN_STRONG:
+        return out
+    lat = np.abs(xy[:, 1] - np.asarray(row_y)[row_of])
+    own = from_own_lines(xy, row_of, strong, lat)
+    s1, s2, _ = two_widths(own[ok])
+    s1 = max(s1, _planters_scatter(own[strong]) ** 2, floor_m**2)
+    if s2 < TWO_WIDTHS**2 * s1:
+        return out
+    llr = 0.5 * np.log(s2 / s1) - own**2 / 2 * (1 / s1 - 1 / s2)
+    return np.clip(llr, -RULE_LOG_ODDS, RULE_LOG_ODDS)

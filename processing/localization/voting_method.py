@@ -230,17 +230,28 @@ def _measure(
     ok, twin = validate.merge_close(xy_stem, votes, ok, cfg.seed_spacing_m / 2)
     reasons["merged_into_double"] = int(twin.sum())
     if cfg.row_prior and ok.any():
-        # a candidate failing soft rules is weighed against, once (see SOFT_RULES)
+        # a candidate failing soft rules is weighed against, once (see SOFT_RULES);
+        # its place across the row is weighed on its own (_lateral)
         ok, reasons["row_prior"] = rowdp.keep_on_rows(
             xy_stem,
             votes,
             ok,
             row_y,
             cfg.seed_spacing_m,
-            rowdp.RULE_LOG_ODDS * np.minimum(np.asarray(failed), 1.0),
+            rowdp.RULE_LOG_ODDS * np.minimum(np.asarray(failed), 1.0)
+            - _lateral(xy_stem, votes, ok, row_y, sl, cfg, z0),
         )
     doubles = twin | _second_stalks(measure, kept, supp, measured, votes, ok, cfg)
     return measured, votes, ok, reasons, doubles
+
+
+def _lateral(xy, votes, ok, row_y, sl: ff.Soil, cfg: LocateConfig, z0: float):
+    """Log-odds from each candidate's distance to its row's line, where a plant's
+    leaves reach its neighbours' places (a peak among them may be a leaf's); none
+    where they do not (a leaf beside its own plant is that plant's)."""
+    if (sl.canopy_m + z0) * LEAF_REACH < cfg.seed_spacing_m:
+        return np.zeros(len(votes))
+    return validate.lateral_evidence(xy, votes, ok, row_y, cfg.stalk_diameter_m)
 
 
 def _soft_rules(sl: ff.Soil, cfg: LocateConfig) -> tuple[str, ...]:

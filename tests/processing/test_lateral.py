@@ -86,3 +86,49 @@ def test_the_planters_scatter_is_read_under_the_leaves_among_the_sure_plants():
     # too few to fix two widths: the half-normal read stands
     few = own[::10]
     assert validate._planters_scatter(few) == validate.lateral_sigma(few, few.max())
+
+
+def _plants_and_leaves(rng, leaf_share=0.15, s=0.15):
+    """Four rows of plants on their planter's line (1 cm scatter) and, in a share
+    of its slots, a leaf's peak a quarter of a spacing on, 4-8 cm off the line."""
+    rows, x, y = _rows(rng, planter_sd_m=0.01)
+    gap = rng.random(len(x)) < leaf_share
+    off = rng.choice([-1, 1], gap.sum()) * rng.uniform(0.04, 0.08, gap.sum())
+    xy = np.r_[np.c_[x, y], np.c_[x[gap] + 0.25 * s, ROW_Y[rows[gap]] + off]]
+    leaf = np.r_[np.zeros(len(x), bool), np.ones(gap.sum(), bool)]
+    plant_votes = rng.uniform(0.5, 2.5, len(x))
+    return xy, leaf, np.r_[plant_votes, 1.6 * plant_votes[gap]]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_leaf_off_the_line_loses_its_slot_to_the_plant_on_it(seed):
+    """Peaks on the planter's line gain, peaks as far off as leaves reach lose,
+    each by the two widths' likelihood ratio within a rule's odds; so where a leaf
+    gathers 1.6 times the votes of the plant in its slot, the row prior keeps the
+    plant and drops the leaf, which it kept on votes alone."""
+    from processing.localization import rowdp, validate
+
+    rng = np.random.default_rng(seed)
+    xy, leaf, votes = _plants_and_leaves(rng)
+    ok = np.ones(len(leaf), bool)
+    ev = validate.lateral_evidence(xy, votes, ok, ROW_Y, 0.005)
+    assert np.median(ev[~leaf]) > 0 and (ev[leaf] <= -2.0).mean() > 0.9
+    plain, _ = rowdp.keep_on_rows(xy, votes, ok, ROW_Y, 0.15)
+    kept, _ = rowdp.keep_on_rows(xy, votes, ok, ROW_Y, 0.15, -ev)
+    assert plain[leaf].mean() > 0.5
+    assert kept[leaf].mean() < 0.1 and kept[~leaf].mean() > 0.95
+
+
+def test_peaks_of_one_width_read_no_lateral_evidence():
+    """Plants alone (their own scatter, no leaves): no two widths, no evidence; nor
+    where a floor wider than the scatter (the stalk's width) takes the narrow one."""
+    from processing.localization import validate
+
+    rng = np.random.default_rng(0)
+    xy, _, votes = _plants_and_leaves(rng, leaf_share=0.0)
+    ok = np.ones(len(xy), bool)
+    assert not validate.lateral_evidence(xy, votes, ok, ROW_Y, 0.005).any()
+    xy, _, votes = _plants_and_leaves(rng)
+    ok = np.ones(len(xy), bool)
+    assert validate.lateral_evidence(xy, votes, ok, ROW_Y, 0.005).any()
+    assert not validate.lateral_evidence(xy, votes, ok, ROW_Y, 0.05).any()
