@@ -248,7 +248,8 @@ def _measure(
 def _lateral(xy, votes, ok, row_y, sl: ff.Soil, cfg: LocateConfig, z0: float):
     """Log-odds from each candidate's distance to its row's line, where a plant's
     leaves reach its neighbours' places (a peak among them may be a leaf's); none
-    where they do not (a leaf beside its own plant is that plant's)."""
+    where they do not (a leaf beside its own plant is that plant's). ``sl``'s heights
+    are from ``z0`` up, so its canopy stands ``z0`` lower than over the soil."""
     if (sl.canopy_m + z0) * LEAF_REACH < cfg.seed_spacing_m:
         return np.zeros(len(votes))
     return validate.lateral_evidence(xy, votes, ok, row_y, cfg.stalk_diameter_m)
