@@ -88,14 +88,17 @@ def test_tall_maize_in_narrow_rows_whose_canopy_hides_them_is_mapped():
     every way over 0.58 m rows, a 2 M-point cloud of unknown units with a tenth of
     its stalks seen. Every comb of its crop (all of it, low, tops, slices) came
     under 0.08 and the map was refused ("no crop rows found"); its stalks comb at
-    0.18, and the map finds 97.9 % at 85.9 % precision."""
+    0.18, and the map finds 94.6 % at 88.0 % precision. (96.8 % at 85.7 % before a
+    candidate's place across its row was weighed: the two plants lost then were
+    found only by peaks on their leaves, 10-15 cm from their stalks and 9-13 cm off
+    their rows' lines, within the half-seed gate of 18 cm.)"""
     spec, sc = _family_cloud(63, "sfm", 2_000_000)
     assert spec.height_m[0] > 1.2 and spec.row_spacing_m < 0.6
     pm = _locate_with_planter(sc, spec)
     assert len(pm.rows) == spec.n_rows
     assert abs(pm.frame.units_per_m / spec.units_per_m - 1) < 0.05
     score = _score(pm, sc, spec)
-    assert score.found >= 0.95 and score.precision >= 0.8
+    assert score.found >= 0.93 and score.precision >= 0.85
 
 
 def test_soil_curving_up_at_the_plots_edges_is_no_row():
