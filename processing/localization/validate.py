@@ -241,8 +241,9 @@ def near_row_lines(xy, votes, penalty, row_y, tol: float, cfg):
 
 
 # the wide width must be twice the narrow one or more to read two kinds of peak: a
-# sample of one normal splits by EM into widths apart by chance, within a factor
-# of two at the 30 candidates MIN_STEMS asks for
+# sample of one normal splits by EM into two widths by chance, their ratio under
+# two 19 times in 20 at 100 candidates (17 in 20 at the 30 MIN_STEMS asks for;
+# the narrow width's floors below keep most such chance splits under it)
 TWO_WIDTHS = 2.0
 
 
