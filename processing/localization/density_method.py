@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 
 from processing.cloud import PointCloud
 from processing.errors import LocateError
+from processing.fusion import voxel_keys
 from processing.localization import field_frame as ff
 from processing.localization import height_profile, row_search, rowdp, stems, validate
 from processing.localization import map_output as mo
@@ -133,8 +134,6 @@ def dbscan(pts: np.ndarray, eps: float, min_points: int = 5) -> np.ndarray:
     on a call denser than the reach can tell apart, scikit-learn's on cells of
     ``eps / DENSE_CELLS``, each cell weighted by its points (so a cell's core test
     counts what the points' would) and each point labelled as its cell."""
-    from processing.fusion import voxel_keys
-
     keys = voxel_keys(pts, eps / DENSE_CELLS)
     _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
     if len(counts) * DENSE_SHARE <= len(pts):

@@ -250,7 +250,7 @@ def _lateral(xy, votes, ok, row_y, sl: ff.Soil, cfg: LocateConfig, z0: float):
     leaves reach its neighbours' places (a peak among them may be a leaf's); none
     where they do not (a leaf beside its own plant is that plant's). ``sl``'s heights
     are from ``z0`` up, so its canopy stands ``z0`` lower than over the soil."""
-    if (sl.canopy_m + z0) * LEAF_REACH < cfg.seed_spacing_m:
+    if not _leaves_reach(sl.canopy_m + z0, cfg):
         return np.zeros(len(votes))
     return validate.lateral_evidence(xy, votes, ok, row_y, cfg.stalk_diameter_m)
 
@@ -258,9 +258,14 @@ def _lateral(xy, votes, ok, row_y, sl: ff.Soil, cfg: LocateConfig, z0: float):
 def _soft_rules(sl: ff.Soil, cfg: LocateConfig) -> tuple[str, ...]:
     if not cfg.row_prior:  # nothing weighs them: only the base off its line is
         return ("off_own_line",)  # soft by nature (a lean carries a plant off)
-    if sl.canopy_m * LEAF_REACH < cfg.seed_spacing_m:
+    if not _leaves_reach(sl.canopy_m, cfg):
         return (*SOFT_RULES, "broken")
     return SOFT_RULES
+
+
+def _leaves_reach(canopy_m: float, cfg: LocateConfig) -> bool:
+    """Whether a canopy ``canopy_m`` high reaches the next seed's place (LEAF_REACH)."""
+    return canopy_m * LEAF_REACH >= cfg.seed_spacing_m
 
 
 def _second_stalks(measure, kept, supp, measured, votes, ok, cfg) -> np.ndarray:
