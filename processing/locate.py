@@ -165,6 +165,12 @@ def _run(cfg, cloud_path: Path, out_dir: Path, origin, drop_invalid, painter, pr
         cfg = replace(cfg, method=method)
     else:
         pm = METHODS[cfg.method](cloud, cfg, progress=progress)
+    for note in pm.stats.get("rows_refitted", []):
+        log.info(
+            "rows refitted on the sure plants: turned %.2f deg, scale %+.1f %%",
+            note["turned_deg"],
+            100 * note["scale_change"],
+        )
     pm.stats["self_check"] = selfcheck.check(pm, cfg.seed_spacing_m, cfg.row_spacing_m)
     for w in pm.stats["self_check"]["warnings"]:
         log.warning("self-check: %s", w)

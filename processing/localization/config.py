@@ -53,6 +53,7 @@ class LocateConfig:
     row_prior: bool = (
         True  # each row's plants chosen with the planter's spacing as prior
     )
+    refit_rows: bool = True  # the rows' angle and scale refitted on the sure stems
     # --- fitting ---
     fit_sample: int = (
         200_000  # points used for the ground plane and the Hough transform
@@ -97,5 +98,6 @@ PRESETS: dict[str, LocateConfig] = {
         adaptive_row_tolerance=False,
         validate_stems=False,
         row_prior=False,
+        refit_rows=False,
     ),
 }

@@ -35,6 +35,7 @@ from processing.fusion import voxel_keys
 from processing.localization import field_frame as ff
 from processing.localization import height_profile, row_search, rowdp, stems, validate
 from processing.localization import map_output as mo
+from processing.localization import row_refit as refit
 from processing.localization.config import LocateConfig
 from processing.localization.stems import Stem
 from processing.plants import PlantMap
@@ -205,6 +206,16 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = ff.StageTimer(progress)
     plane, rs, rot, upm = ff.find_frame(cloud.xyz, cfg, rng, timer)
+
+    def in_frame(rs, rot, upm, notes):
+        return _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes)
+
+    return refit.with_refits(in_frame, rs, rot, upm, cfg, validate.STRONG)
+
+
+def _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes):
+    """The map in this frame, and the stems the rows' refit reads (none where the
+    cloud resolves no stems: the canopy's maxima are tops, carried off by lean)."""
     with timer.stage("align"):
         al, frame, row_y = ff.align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
@@ -272,7 +283,7 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         plants, row_summaries, across = mo.plant_records(
             measured, votes, ok, doubles, sl, frame, row_y, cfg
         )
-        labels = _labels(len(cloud), plants, measured, members, frame, sl)
+        labels = mo.point_labels(len(cloud), plants, measured, members, frame)
         prof = height_profile.profile(
             al_soil, sl.plant_mask, row_y, tol, segmented=labels >= 0
         )
@@ -296,8 +307,9 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "segmented_points": int((labels >= 0).sum()),
         "height_m": mo.describe(np.array([q.height_m for q in plants])),
         "timings_s": timer.timings,
+        "rows_refitted": notes,
     }
-    return mo.plant_map(
+    pm = mo.plant_map(
         plants,
         row_summaries,
         frame,
@@ -311,6 +323,8 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         labels=labels,
         profile=prof,
     )
+    xy = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
+    return pm, (xy, votes, np.full(len(xy), not unresolved), row_y)
 
 
 def _on_rows(peaks: np.ndarray, row_y: np.ndarray, tol: float, radius: float):
@@ -381,17 +395,3 @@ def _spacing(p: np.ndarray) -> float:
     s = p[:: max(1, len(p) // 20000)]
     d, _ = cKDTree(s).query(s, k=2)
     return float(np.median(d[:, 1])) * np.sqrt(max(1, len(p) // 20000))
-
-
-def _labels(n, plants, measured, members, frame, sl) -> np.ndarray:
-    """Per input point, the plant_id of the plant whose cluster holds it."""
-    labels = np.full(n, -1, np.int64)
-    # plants are ordered by row and along it; find each one's measured stem
-    xy = frame.to_aligned(np.array([[q.x, q.y, q.z] for q in plants]))[:, :2]
-    stems = np.array([[m.x_m, m.y_m] for m in measured])
-    j = cKDTree(stems).query(xy)[1]
-    for q, k in zip(plants, j):
-        mem = members[k]
-        free = labels[mem] < 0
-        labels[mem[free]] = q.plant_id
-    return labels

@@ -54,7 +54,9 @@ class StageTimer:
             self.progress(name, STAGES.index(name), len(STAGES))
         t0 = time.perf_counter()
         yield
-        self.timings[name] = round(time.perf_counter() - t0, 4)
+        # a stage run again (the map made again in a refitted frame) adds up
+        took = time.perf_counter() - t0
+        self.timings[name] = round(self.timings.get(name, 0.0) + took, 4)
         log.info("stage %-8s %.2f s", name, self.timings[name])
 
 

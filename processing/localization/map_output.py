@@ -4,6 +4,7 @@ then along it, each row's stand, gaps and doubles, and the canopy's top view."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from processing.localization import lateral, rowdp
 from processing.localization.config import LocateConfig
@@ -119,3 +120,17 @@ def canopy_raster(al: np.ndarray, plant_mask: np.ndarray, cell: float = 0.01):
     np.maximum.at(top, iy * nx + ix, p[:, 2].astype(np.float32))
     top[~np.isfinite(top)] = np.nan
     return top.reshape(ny, nx), (0.0, nx * cell, 0.0, ny * cell)
+
+
+def point_labels(n, plants, measured, members, frame) -> np.ndarray:
+    """Per input point, the plant_id of the plant whose cluster holds it."""
+    labels = np.full(n, -1, np.int64)
+    # plants are ordered by row and along it; find each one's measured stem
+    xy = frame.to_aligned(np.array([[q.x, q.y, q.z] for q in plants]))[:, :2]
+    stems = np.array([[m.x_m, m.y_m] for m in measured])
+    j = cKDTree(stems).query(xy)[1]
+    for q, k in zip(plants, j):
+        mem = members[k]
+        free = labels[mem] < 0
+        labels[mem[free]] = q.plant_id
+    return labels

@@ -16,6 +16,7 @@ from processing.errors import LocateError
 from processing.localization import field_frame as ff
 from processing.localization import map_output as mo
 from processing.localization import (
+    row_refit,
     rowdp,
     stems,
     validate,
@@ -53,6 +54,16 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
     rng = np.random.default_rng(cfg.seed)
     timer = ff.StageTimer(progress)
     plane, rs, rot, upm = ff.find_frame(cloud.xyz, cfg, rng, timer)
+
+    def in_frame(rs, rot, upm, notes):
+        return _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes)
+
+    return row_refit.with_refits(in_frame, rs, rot, upm, cfg, validate.STRONG)
+
+
+def _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes):
+    """The map in the frame of ``plane``, ``rs``, ``rot`` and ``upm``, and what the
+    rows' refit reads: the stems (aligned), their votes, which are kept, the rows."""
     with timer.stage("align"):
         al, frame, row_y = ff.align(cloud.xyz, plane, rs, rot, upm)
     with timer.stage("soil"):
@@ -123,10 +134,11 @@ def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
         "rejected": reasons,
         "height_m": mo.describe(np.array([p.height_m for p in plants])),
         "timings_s": timer.timings,
+        "rows_refitted": notes,
     }
-    return mo.plant_map(
-        plants, row_list, frame, rot, rs, upm, cfg, stats, canopy, extent
-    )
+    pm = mo.plant_map(plants, row_list, frame, rot, rs, upm, cfg, stats, canopy, extent)
+    xy = np.array([[m.x_m, m.y_m] for m in measured]).reshape(-1, 2)
+    return pm, (xy, votes, ok, row_y)
 
 
 def _raised(sl: ff.Soil, z0: float) -> ff.Soil:
