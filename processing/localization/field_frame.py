@@ -174,7 +174,26 @@ def align(xyz, plane, rs, rot, upm):
     # metres within a plot: float32 keeps 0.01 mm and halves the memory traffic
     out = np.empty(al.shape, dtype=np.float32)
     np.subtract(al, lo, out=out, casting="unsafe")  # in float64, then rounded
-    return out, frame, np.sort(rs.offsets / upm - lo[1])
+    row_y = np.sort(rs.offsets / upm - lo[1])
+    _rows_hold_the_cloud(out[:, 1], row_y, rs.spacing / upm)
+    return out, frame, row_y
+
+
+# A cloud is a plot and what the scan took in beside it (headlands, the next
+# plot): this many times as wide across its rows as the rows found and a spacing
+# at most. Wider, the comb read something finer than the rows (a scan's lines, the
+# soil's texture) and the scale it gives puts the plot at hundreds of metres
+CLOUD_PER_ROWS = 10.0
+
+
+def _rows_hold_the_cloud(y: np.ndarray, row_y: np.ndarray, spacing_m: float) -> None:
+    span = float(np.ptp(np.percentile(y[:: max(1, len(y) // 200_000)], [1, 99])))
+    rows_m = (len(row_y) + 1) * spacing_m
+    if span > CLOUD_PER_ROWS * rows_m:
+        raise LocateError(
+            f"{NONE_ON_ROWS}: the {len(row_y)} rows found span {rows_m:.3g} m with a "
+            f"spacing, the cloud {span:.3g} m across them"
+        )
 
 
 # Soil is seen between the rows: over the middle half of the inter-row lies about

@@ -11,11 +11,15 @@ more than the check can absorb, the map is made again in the refitted frame.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from processing.errors import LocateError
 from processing.localization.row_search import plane_basis
+
+log = logging.getLogger("processing")
 
 # A row's line is fitted through this many sure plants at least (three fix a
 # line and say nothing of its error), and the angle through two such rows or more
@@ -30,6 +34,10 @@ SIGNIFICANT = 3.0
 # moves the rows by what the first left (a comb a few degrees off drops the plants
 # at the rows' ends, so the first refit sees only the middle of each row)
 REFITS = 2
+# A comb whose rows stand half again as far apart as the stems' lines say, or
+# half as far, read something else than the rows (a harmonic, the seed lines):
+# its map's rows are not the crop's, and their stems' step does not fix them
+MAX_RESCALE = 0.5
 # A planter's rows stand within about this of their nominal step (row units
 # mounted to a centimetre or two, passes joined by RTK guidance to 2.5 cm): one
 # row's offset tells the step no better, however many plants stand on it
@@ -126,7 +134,11 @@ def material(f: RowFit, row_spacing_m: float, tolerance_m: float, scale_free: bo
         abs(f.slope) > SIGNIFICANT * f.slope_se
         and abs(f.slope) * half_len > 0.5 * tolerance_m
     )
-    rescale = scale_free and abs(f.step_m - row_spacing_m) > SIGNIFICANT * f.step_se_m
+    rescale = (
+        scale_free
+        and abs(f.step_m - row_spacing_m) > SIGNIFICANT * f.step_se_m
+        and abs(f.step_m / row_spacing_m - 1) <= MAX_RESCALE
+    )
     return bool(turn), bool(rescale)
 
 
@@ -227,13 +239,16 @@ def with_refits(in_frame, rs, rot, upm, cfg, strong_share: float):
     y)), made again in the refitted frame while the refit moves the rows (at most
     REFITS times); ``notes`` lists the refits made before it."""
     notes: list[dict] = []
-    for attempt in range(REFITS + 1):
-        pm, fit_in = in_frame(rs, rot, upm, list(notes))
-        if attempt == REFITS or not cfg.refit_rows:
-            break
+    pm, fit_in = in_frame(rs, rot, upm, [])
+    for _ in range(REFITS if cfg.refit_rows else 0):
         new = refit_frame(*fit_in, rs, rot, upm, pm.frame, cfg, strong_share)
         if new is None:
             break
-        (rs, rot, upm), note = new
-        notes.append(note)
+        try:  # a frame the refitted map cannot be made in keeps the map before
+            pm2, fit2 = in_frame(*new[0], [*notes, new[1]])
+        except LocateError as exc:
+            log.info("rows refitted: no map in the refitted frame (%s)", exc)
+            break
+        (rs, rot, upm), pm, fit_in = new[0], pm2, fit2
+        notes.append(new[1])
     return pm

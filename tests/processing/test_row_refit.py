@@ -124,3 +124,20 @@ def test_a_row_the_comb_drew_off_its_place_goes_back_onto_the_rows_step():
     assert abs(ys[2] - 2.36) < 0.03
     ys = row_refit.rows_at(f, np.array([0.0, 1.18, 2.37]), 2.0, 1.18, 0.05)
     assert abs(ys[2] - 2.37) < 0.03
+
+
+def test_rows_that_hold_a_sliver_of_the_cloud_are_no_rows():
+    """A comb that read a scan's lines, 2.4 cm apart, as the rows puts a 7 m plot at
+    hundreds of metres: refused as rows without plants (which a cloud without soil
+    gives when read as one with soil, so that reading is tried next), never a vote
+    grid of tens of gigabytes."""
+    y = np.random.default_rng(0).uniform(0.0, 420.0, 50_000)
+    with pytest.raises(ff.LocateError, match=ff.NONE_ON_ROWS):
+        ff._rows_hold_the_cloud(y, np.array([200.0, 201.42]), 1.42)
+    assert ff.soil_missing(ff.LocateError(ff.NONE_ON_ROWS + ": the 2 rows found"))
+    # a plot of six rows with headlands twice its width on either side is a plot
+    ff._rows_hold_the_cloud(
+        np.random.default_rng(1).uniform(-8.0, 16.0, 50_000),
+        np.arange(6) * 1.42,
+        1.42,
+    )
