@@ -52,6 +52,7 @@ class RowFit:
     slope_se: float
     rows: np.ndarray  # the row indices fitted (into row_y)
     offsets_m: np.ndarray  # each fitted row's line at x = 0
+    offsets_se_m: np.ndarray  # their standard errors (the stems' scatter)
     step_m: float  # the common step between consecutive rows (nan: one row)
     step_se_m: float
     sigma_m: float  # the stems' robust scatter about their lines
@@ -91,6 +92,7 @@ def fit(xy: np.ndarray, row_of: np.ndarray, sure: np.ndarray) -> RowFit | None:
         slope_se=sigma / np.sqrt(sxx),
         rows=rows,
         offsets_m=offsets,
+        offsets_se_m=sigma / np.sqrt(n_k),
         step_m=step,
         step_se_m=step_se,
         sigma_m=sigma,
@@ -183,9 +185,21 @@ def rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: flo
     ``tolerance_m`` off where the fitted rows' step puts its row, and clear of that
     place's error (the comb's line drawn to something else, weeds or the plot's
     edge: its plants would all fail the check), then there."""
+    return _rows_at(f, row_y, x_m, row_spacing_m, tolerance_m)[0]
+
+
+def _rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: float):
+    """``rows_at``, and which rows it put where their comb line did not stand: a
+    fitted row whose sure stems' line stands more than the check off it (against
+    the others' move, and clear of that line's error), a row put on the step."""
     ys = np.array(row_y, float)
     fitted = f.offsets_m + f.slope * x_m
     ref = ys[f.rows]
+    moves = fitted - ref
+    off = np.zeros(len(ys), bool)
+    off[f.rows] = np.abs(moves - np.median(moves)) > (
+        tolerance_m + SIGNIFICANT * f.offsets_se_m
+    )
     for j in np.setdiff1d(np.arange(len(ys)), f.rows):
         i = int(np.argmin(np.abs(ref - ys[j])))  # the nearest fitted row
         k = np.round((ys[j] - ref[i]) / row_spacing_m)  # rows from it, by the comb
@@ -196,11 +210,11 @@ def rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: flo
             abs(ys[j] - (ref[i] - fitted[i]) - on_lattice)
             > tolerance_m + SIGNIFICANT * sd
         ):
-            ys[j] = on_lattice
+            ys[j], off[j] = on_lattice, True
         else:
             ys[j] += fitted[i] - ref[i]  # moved with its neighbour
     ys[f.rows] = fitted
-    return ys
+    return ys, off
 
 
 def refit_frame(xy, votes, ok, row_y, rs, rot, upm, frame, cfg, strong_share: float):
@@ -218,10 +232,7 @@ def refit_frame(xy, votes, ok, row_y, rs, rot, upm, frame, cfg, strong_share: fl
     tol = cfg.row_tolerance_m
     turn, rescale = material(f, cfg.row_spacing_m, tol, cfg.units == "auto")
     xm = 0.5 * (f.extent_m[0] + f.extent_m[1])
-    moved = rows_at(f, row_y, xm, cfg.row_spacing_m, tol) - np.asarray(row_y)
-    # a row whose line moves by more than the check against the others' move: a
-    # comb line off its row's sure stems, or put on the step
-    misplaced = np.abs(moved - np.median(moved[f.rows])) > tol
+    misplaced = _rows_at(f, row_y, xm, cfg.row_spacing_m, tol)[1]
     if not (turn or rescale or misplaced.any()):
         return None
     new = refitted(f, rs, rot, upm, frame, row_y, turn, rescale, cfg.row_spacing_m, tol)
