@@ -203,14 +203,7 @@ def locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
 
 
 def _locate(cloud: PointCloud, cfg: LocateConfig, progress=None) -> PlantMap:
-    rng = np.random.default_rng(cfg.seed)
-    timer = ff.StageTimer(progress)
-    plane, rs, rot, upm = ff.find_frame(cloud.xyz, cfg, rng, timer)
-
-    def in_frame(rs, rot, upm, notes):
-        return _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes)
-
-    return refit.with_refits(in_frame, rs, rot, upm, cfg, validate.STRONG)
+    return refit.with_refits(_in_frame, cloud, cfg, progress)
 
 
 def _in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes):

@@ -17,7 +17,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from processing.errors import LocateError
+from processing.localization import field_frame as ff
 from processing.localization.row_search import plane_basis
+from processing.localization.rowdp import nearest_row
+from processing.localization.validate import STRONG
 
 log = logging.getLogger("processing")
 
@@ -53,9 +56,8 @@ class RowFit:
     rows: np.ndarray  # the row indices fitted (into row_y)
     offsets_m: np.ndarray  # each fitted row's line at x = 0
     offsets_se_m: np.ndarray  # their standard errors (the stems' scatter)
-    step_m: float  # the common step between consecutive rows (nan: one row)
+    step_m: float  # the common step between consecutive rows
     step_se_m: float
-    sigma_m: float  # the stems' robust scatter about their lines
     extent_m: tuple[float, float]  # the fitted stems' span along the rows
 
 
@@ -95,7 +97,6 @@ def fit(xy: np.ndarray, row_of: np.ndarray, sure: np.ndarray) -> RowFit | None:
         offsets_se_m=sigma / np.sqrt(n_k),
         step_m=step,
         step_se_m=step_se,
-        sigma_m=sigma,
         extent_m=(float(xy[use, 0].min()), float(xy[use, 0].max())),
     )
 
@@ -116,9 +117,8 @@ def _common_slope(xy, row_of, use, rows):
 
 def _step(k: np.ndarray, c: np.ndarray, sd: np.ndarray) -> tuple[float, float]:
     """The common step of offsets ``c`` at row indices ``k`` by weighted least
-    squares, and its standard error from the offsets' ``sd``."""
-    if np.ptp(k) == 0:
-        return float("nan"), float("inf")
+    squares, and its standard error from the offsets' ``sd`` (``fit`` gives two
+    rows or more)."""
     w = 1.0 / sd**2
     kb = (w * k).sum() / w.sum()
     skk = (w * (k - kb) ** 2).sum()
@@ -145,29 +145,20 @@ def material(f: RowFit, row_spacing_m: float, tolerance_m: float, scale_free: bo
 
 
 def refitted(
-    f: RowFit,
-    rs,
-    rot,
-    upm: float,
-    frame,
-    row_y,
-    turn: bool,
-    rescale: bool,
-    row_spacing_m: float,
-    tolerance_m: float,
+    f: RowFit, rs, rot, upm: float, frame, ys, x_m: float, turn, rescale, row_spacing_m
 ):
     """The row set, rotation and units per metre of the refitted frame: the rows'
-    normal turned by the lines' slope (with ``turn``), each row where ``rows_at``
-    puts it, the spacing and scale from the lines' step (with ``rescale``;
-    otherwise as the comb gave them)."""
+    normal turned by the lines' slope (with ``turn``), each row at ``ys`` where it
+    crosses ``x_m`` (``rows_at``), the spacing and scale from the lines' step (with
+    ``rescale``; otherwise as the comb gave them)."""
     n = rot[2]
     e1, e2 = plane_basis(n)
     angle = rs.angle_rad + (float(np.arctan(f.slope)) if turn else 0.0)
     nr = np.cos(angle) * e1 + np.sin(angle) * e2
     new_rot = np.vstack([np.cross(nr, n), nr, n])
-    xm = 0.5 * (f.extent_m[0] + f.extent_m[1])
-    ys = rows_at(f, row_y, xm, row_spacing_m, tolerance_m)
-    mid = frame.to_input(np.column_stack([np.full(len(ys), xm), ys, np.zeros(len(ys))]))
+    mid = frame.to_input(
+        np.column_stack([np.full(len(ys), x_m), ys, np.zeros(len(ys))])
+    )
     new_rs = replace(rs, angle_rad=float(angle), offsets=np.sort(mid @ nr))
     if not rescale:
         return new_rs, new_rot, float(upm)
@@ -184,14 +175,10 @@ def rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: flo
     plants where the comb put it, unless that is more than the row check's
     ``tolerance_m`` off where the fitted rows' step puts its row, and clear of that
     place's error (the comb's line drawn to something else, weeds or the plot's
-    edge: its plants would all fail the check), then there."""
-    return _rows_at(f, row_y, x_m, row_spacing_m, tolerance_m)[0]
-
-
-def _rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: float):
-    """``rows_at``, and which rows it put where their comb line did not stand: a
-    fitted row whose sure stems' line stands more than the check off it (against
-    the others' move, and clear of that line's error), a row put on the step."""
+    edge: its plants would all fail the check), then there. And which rows it put
+    where their comb line did not stand: a fitted row whose sure stems' line
+    stands more than the check off it (against the others' move, and clear of that
+    line's error), a row put on the step."""
     ys = np.array(row_y, float)
     fitted = f.offsets_m + f.slope * x_m
     ref = ys[f.rows]
@@ -217,25 +204,23 @@ def _rows_at(f: RowFit, row_y, x_m: float, row_spacing_m: float, tolerance_m: fl
     return ys, off
 
 
-def refit_frame(xy, votes, ok, row_y, rs, rot, upm, frame, cfg, strong_share: float):
+def refit_frame(xy, votes, ok, row_y, rs, rot, upm, frame, cfg):
     """The refitted (row set, rotation, units per metre) and what changed, or None
-    where the sure plants (``ok``, votes at least ``strong_share`` of the 90th
+    where the sure plants (``ok``, votes at least validate.STRONG of the 90th
     percentile) leave the rows where the comb put them."""
-    from processing.localization.rowdp import nearest_row
-
     if not ok.any():
         return None
-    sure = ok & (votes >= strong_share * np.percentile(votes[ok], 90))
+    sure = ok & (votes >= STRONG * np.percentile(votes[ok], 90))
     f = fit(xy, nearest_row(xy[:, 1], row_y), sure)
     if f is None:
         return None
     tol = cfg.row_tolerance_m
     turn, rescale = material(f, cfg.row_spacing_m, tol, cfg.units == "auto")
     xm = 0.5 * (f.extent_m[0] + f.extent_m[1])
-    misplaced = _rows_at(f, row_y, xm, cfg.row_spacing_m, tol)[1]
+    ys, misplaced = rows_at(f, row_y, xm, cfg.row_spacing_m, tol)
     if not (turn or rescale or misplaced.any()):
         return None
-    new = refitted(f, rs, rot, upm, frame, row_y, turn, rescale, cfg.row_spacing_m, tol)
+    new = refitted(f, rs, rot, upm, frame, ys, xm, turn, rescale, cfg.row_spacing_m)
     note = {
         "turned_deg": round(float(np.degrees(np.arctan(f.slope))) if turn else 0.0, 3),
         "scale_change": round(new[2] / upm - 1, 4),
@@ -245,18 +230,25 @@ def refit_frame(xy, votes, ok, row_y, rs, rot, upm, frame, cfg, strong_share: fl
     return new, note
 
 
-def with_refits(in_frame, rs, rot, upm, cfg, strong_share: float):
-    """``in_frame(rs, rot, upm, notes)`` -> (PlantMap, (stems xy, votes, kept, rows'
-    y)), made again in the refitted frame while the refit moves the rows (at most
-    REFITS times); ``notes`` lists the refits made before it."""
+def with_refits(in_frame, cloud, cfg, progress=None):
+    """A method's map: the field's frame (``field_frame.find_frame``), then
+    ``in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, notes)`` -> (PlantMap,
+    (stems xy, votes, kept, rows' y)), made again in the refitted frame while the
+    refit moves the rows (at most REFITS times); ``notes`` lists the refits made
+    before it."""
+    rng = np.random.default_rng(cfg.seed)
+    timer = ff.StageTimer(progress)
+    plane, rs, rot, upm = ff.find_frame(cloud.xyz, cfg, rng, timer)
     notes: list[dict] = []
-    pm, fit_in = in_frame(rs, rot, upm, [])
+    pm, fit_in = in_frame(cloud, cfg, rng, timer, plane, rs, rot, upm, [])
     for _ in range(REFITS if cfg.refit_rows else 0):
-        new = refit_frame(*fit_in, rs, rot, upm, pm.frame, cfg, strong_share)
+        new = refit_frame(*fit_in, rs, rot, upm, pm.frame, cfg)
         if new is None:
             break
         try:  # a frame the refitted map cannot be made in keeps the map before
-            pm2, fit2 = in_frame(*new[0], [*notes, new[1]])
+            pm2, fit2 = in_frame(
+                cloud, cfg, rng, timer, plane, *new[0], [*notes, new[1]]
+            )
         except LocateError as exc:
             log.info("rows refitted: no map in the refitted frame (%s)", exc)
             break

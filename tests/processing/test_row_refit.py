@@ -120,10 +120,10 @@ def test_a_row_the_comb_drew_off_its_place_goes_back_onto_the_rows_step():
     sure = row < 2
     f = row_refit.fit(xy, row, sure)
     comb = np.array([0.0, 1.18, 2.86])
-    ys = row_refit.rows_at(f, comb, 2.0, 1.18, 0.05)
-    assert abs(ys[2] - 2.36) < 0.03
-    ys = row_refit.rows_at(f, np.array([0.0, 1.18, 2.37]), 2.0, 1.18, 0.05)
-    assert abs(ys[2] - 2.37) < 0.03
+    ys, moved = row_refit.rows_at(f, comb, 2.0, 1.18, 0.05)
+    assert abs(ys[2] - 2.36) < 0.03 and moved[2]
+    ys, moved = row_refit.rows_at(f, np.array([0.0, 1.18, 2.37]), 2.0, 1.18, 0.05)
+    assert abs(ys[2] - 2.37) < 0.03 and not moved[2]
 
 
 def test_rows_that_hold_a_sliver_of_the_cloud_are_no_rows():
