@@ -29,6 +29,11 @@ WEAK = 0.2  # votes below this share of the strong plants' (90th percentile): no
 # level or two, so it is full by itself and votes as a stalk's base does where the
 # stalks hide. A plant whose stalk the track lost still stands in its column
 SHORT = 0.1
+# Rules that only ever weigh against a candidate: a stalk the track lost under a
+# leaf stands in its column as a leaf's tip under a neighbour's leaf does, and only
+# the planter's spacing (the row prior) tells a plant in its seed slot from a leaf
+# past the row's end
+ALWAYS_SOFT = ("short_top",)
 
 
 def validate_stems(
@@ -89,12 +94,16 @@ def validate_stems(
         "leaf_of_neighbour": leafy,
         # far shorter than the field's sure plants: no plant a survey maps
         "short": column < SHORT * float(np.median(heights[strong])),
+        # its own stalk, followed up from the soil, ends that low, and only
+        # something over its column rises higher (a neighbour's leaf arching over
+        # a gap or past the row's end): always soft (ALWAYS_SOFT)
+        "short_top": heights < SHORT * float(np.median(heights[strong])),
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}
     failed = np.zeros(n)
     for name, bad in rules.items():
-        if name in soft:
+        if name in soft or name in ALWAYS_SOFT:
             failed += bad
             continue
         reasons[name] = int((ok & bad).sum())

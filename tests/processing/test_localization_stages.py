@@ -836,6 +836,41 @@ def test_a_column_that_rises_a_level_or_two_beside_a_tall_crop_is_no_plant():
     assert ok.all()
 
 
+def test_a_stalk_tracked_short_under_a_leaf_is_weighed_by_the_planters_spacing():
+    """Plants 1 m tall 0.15 m apart; a peak whose own stalk, followed up from the
+    soil, ends at 2 cm while a leaf arches over its column at 0.8 m. That fails the
+    soft "short_top" rule (a stalk the track lost stands in its column too), so the
+    row prior decides: in an empty seed slot between plants it is kept, four
+    slots past the row's end (a neighbour's leaf draped beyond it) it is dropped."""
+    from processing.localization import rowdp, validate
+    from processing.localization.stems import Stem
+
+    def keep(x_short: float):
+        xs = [0.15 * i for i in range(12) if i != 6]
+        st = [Stem(x, 0.0, (0.0, 0.0), 1.0, 20, 10, 0.6, 1.0) for x in xs]
+        st.append(Stem(x_short, 0.0, (0.0, 0.0), 0.02, 20, 10, 1.0, 0.8))
+        votes = np.array([100.0] * len(xs) + [80.0])
+        ok, reasons, failed = validate.validate_stems(
+            st, votes, np.array([0.0]), 0.15, 0.05
+        )
+        assert ok.all() and "short_top" not in reasons and failed[-1] == 1
+        assert not failed[:-1].any()
+        xy = np.array([[s.x_m, s.y_m] for s in st])
+        kept, _ = rowdp.keep_on_rows(
+            xy,
+            votes,
+            ok,
+            np.array([0.0]),
+            0.15,
+            rowdp.RULE_LOG_ODDS * np.minimum(failed, 1.0),
+        )
+        assert kept[:-1].all()
+        return bool(kept[-1])
+
+    assert keep(0.15 * 6)  # in its seed slot
+    assert not keep(0.15 * 15)  # past the row's end
+
+
 def test_leaf_tips_on_the_soil_in_a_tall_crops_gaps_are_no_plants():
     """Development SfM 57: 1.1 m maize in 0.78 m rows, its stalks a tenth of the
     cloud, leaves 0.8 m long whose drooped tips rest on the next row's soil. In its
