@@ -28,7 +28,8 @@ from processing.plants import PlantMap
 # Rules that weigh against a candidate in the row prior instead of rejecting it:
 # a leaf's peak beside a stronger plant, a base without stem points, a base off
 # its row's own line (and, where no leaf reaches the next seed's place, a stalk
-# seen in pieces). Failing them counts once, as rowdp.RULE_LOG_ODDS
+# seen in pieces), besides validate.ALWAYS_SOFT (a stalk tracked short under a leaf).
+# Failing them counts once, as rowdp.RULE_LOG_ODDS
 SOFT_RULES = ("leaf_of_neighbour", "no_stem", "off_own_line")
 # A leaf reaches out from its stalk about half its plant's height at most (maize
 # leaves run 0.4-0.8 of the plant's height, rising as they go): where the canopy
