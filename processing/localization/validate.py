@@ -68,6 +68,7 @@ def validate_stems(
     heights = height_from_m + tops[:, 0]
     column = height_from_m + tops.max(axis=1)
     stalk_at = 0.6 * float(np.median(cont[strong]))
+    short_of = SHORT * float(np.median(heights[strong]))  # the sure plants' tenth
     rules = {
         # too few votes to be any plant of this field
         "weak": weak,
@@ -93,11 +94,11 @@ def validate_stems(
         # spacing CV of 0.3; farther, the row prior weighs the gap by itself)
         "leaf_of_neighbour": leafy,
         # far shorter than the field's sure plants: no plant a survey maps
-        "short": column < SHORT * float(np.median(heights[strong])),
+        "short": column < short_of,
         # its own stalk, followed up from the soil, ends that low, and only
         # something over its column rises higher (a neighbour's leaf arching over
         # a gap or past the row's end): always soft (ALWAYS_SOFT)
-        "short_top": heights < SHORT * float(np.median(heights[strong])),
+        "short_top": heights < short_of,
     }
     ok = np.ones(n, dtype=bool)
     reasons = {}
